@@ -1,0 +1,27 @@
+"""The ``slhsp`` command: one sub-command per verb, each parsed here and run by the library.
+
+Each verb lives in its own module of this package (``data``, ``sim``, ``train``, ...), which
+registers its commands on the shared application; heavy imports happen inside the commands so
+that ``slhsp --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+import typer
+
+from slhsp.cli import data, demo, evaluate, experiment, plot, sim, train
+
+app = typer.Typer(
+    name="slhsp",
+    help="Self-supervised skill learning for semi-supervised long-horizon instruction following.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+for module in (data, sim, train, evaluate, experiment, plot, demo):
+    module.register(app)
+
+
+def main() -> None:
+    """Entry point of the ``slhsp`` console command."""
+    app()

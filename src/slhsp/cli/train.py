@@ -1,0 +1,10 @@
+"""`slhsp train`: (to be implemented)."""
+
+from __future__ import annotations
+
+import typer
+
+
+def register(app: typer.Typer) -> None:
+    """Add the `train` commands to ``app``."""
+    del app

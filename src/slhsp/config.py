@@ -1,0 +1,197 @@
+"""Typed, documented configuration: defaults, YAML presets and ``key=value`` overrides.
+
+A configuration is built as ``defaults <- preset (YAML) <- overrides``. Presets live in
+``slhsp/configs/*.yaml`` (``paper``, ``cpu``, ``babyai``, ``tiny``); a path to any YAML file
+works too. Overrides use dotted keys and YAML values (``skills.beta=0.02``,
+``data.ann_percent=5``). Every run writes its resolved configuration to ``config.yaml``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from importlib import resources
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+
+
+class DataConfig(_Section):
+    """Where the episodes come from and how sparse the annotations are."""
+
+    env: Literal["babyai", "alfred"] = Field("babyai", description="environment of the episodes")
+    train: str = Field("", description="episode store of the train split")
+    valid: dict[str, str] = Field(
+        default_factory=dict, description="validation splits by name -> episode store"
+    )
+    seg_percent: float = Field(10.0, ge=0, le=100, description="% of train trajectories with segmentation")
+    ann_percent: float = Field(10.0, ge=0, le=100, description="% of train trajectories with instructions")
+    split_seed: int | None = Field(None, description="seed of the sparse split (None: the run seed)")
+    max_episodes: int | None = Field(None, ge=1, description="use only the first N train episodes")
+
+
+class ModelConfig(_Section):
+    """Sizes shared by the transformer networks (paper 3.5)."""
+
+    d_model: int = Field(128, ge=8, description="width of every embedding and transformer")
+    n_layers: int = Field(2, ge=1, description="layers of every transformer")
+    n_heads: int = Field(4, ge=1, description="attention heads")
+    d_ff: int = Field(256, ge=8, description="feed-forward width inside transformer layers")
+    dropout: float = Field(0.1, ge=0, lt=1, description="dropout in transformers")
+    z_dim: int = Field(32, ge=1, description="dimension of the latent skill z")
+    max_steps: int = Field(512, ge=8, description="longest trajectory the position table covers")
+    max_text_tokens: int = Field(64, ge=4, description="longest goal/instruction in tokens")
+    vocab_size: int = Field(2000, ge=32, description="size of the tokenizer trained on train text")
+
+
+class StageConfig(_Section):
+    """Optimisation of one training stage (AdamW, step decay as in paper 4.4)."""
+
+    epochs: int = Field(5, ge=0, description="passes over the stage's data")
+    batch_size: int = Field(16, ge=1, description="examples per optimisation step (global)")
+    lr: float = Field(1e-4, gt=0, description="initial learning rate")
+    lr_final: float = Field(1e-5, gt=0, description="learning rate after the decay epoch")
+    decay_epoch: int = Field(10, ge=0, description="epoch after which lr_final is used")
+    weight_decay: float = Field(0.01, ge=0, description="AdamW weight decay")
+    grad_clip: float = Field(1.0, ge=0, description="max gradient norm (0: no clipping)")
+
+
+class SkillsConfig(StageConfig):
+    """Skill VAE (Algorithm 1)."""
+
+    beta: float = Field(0.01, ge=0, description="weight of the KL regulariser (Eq. 5)")
+
+
+class DescriberConfig(StageConfig):
+    """Describer pi_de: a T5 model."""
+
+    pretrained: str | None = Field(None, description="local T5 checkpoint to fine-tune (None: train from scratch)")
+    d_model: int = Field(128, ge=8, description="T5 width when trained from scratch")
+    n_layers: int = Field(2, ge=1, description="T5 encoder and decoder layers from scratch")
+    n_heads: int = Field(4, ge=1, description="T5 attention heads from scratch")
+    d_ff: int = Field(256, ge=8, description="T5 feed-forward width from scratch")
+    max_new_tokens: int = Field(32, ge=1, description="longest generated instruction")
+
+
+class TrainerConfig(_Section):
+    """The generic training loop."""
+
+    device: str = Field("cpu", description="torch device (cpu, cuda)")
+    num_threads: int = Field(0, ge=0, description="torch CPU threads (0: torch's default)")
+    checkpoint_every: int = Field(200, ge=1, description="optimisation steps between checkpoints")
+    log_every: int = Field(20, ge=1, description="optimisation steps between log lines")
+    progress: bool = Field(True, description="show progress bars")
+    tensorboard: bool = Field(True, description="write TensorBoard event files")
+
+
+class AgentConfig(_Section):
+    """The hierarchical policy at inference."""
+
+    sample_skill: bool = Field(False, description="sample z from the prior (False: its mean)")
+    boundary_threshold: float = Field(0.5, gt=0, lt=1, description="separator probability that ends a subtask")
+    max_subtask_steps: int = Field(60, ge=1, description="steps before a subtask is abandoned")
+    max_subtasks: int = Field(25, ge=1, description="instructions before the plan is cut")
+
+
+class Config(_Section):
+    """Everything a run needs; written to the run folder as ``config.yaml``."""
+
+    seed: int = Field(0, description="seed of every random choice in the run")
+    data: DataConfig = Field(default_factory=DataConfig)
+    model: ModelConfig = Field(default_factory=ModelConfig)
+    separator: StageConfig = Field(default_factory=StageConfig)
+    skills: SkillsConfig = Field(default_factory=SkillsConfig)
+    prior: StageConfig = Field(default_factory=StageConfig)
+    describer: DescriberConfig = Field(default_factory=DescriberConfig)
+    trainer: TrainerConfig = Field(default_factory=TrainerConfig)
+    agent: AgentConfig = Field(default_factory=AgentConfig)
+
+
+class ConfigError(ValueError):
+    """A preset, file or override does not give a valid configuration."""
+
+
+def preset_names() -> list[str]:
+    """Names of the presets shipped with the package."""
+    folder = resources.files("slhsp") / "configs"
+    return sorted(p.name[: -len(".yaml")] for p in folder.iterdir() if p.name.endswith(".yaml"))
+
+
+def load_config(preset_or_file: str | None = None, overrides: Iterable[str] = ()) -> Config:
+    """Defaults, then a preset name or YAML file, then dotted ``key=value`` overrides."""
+    values: dict[str, Any] = {}
+    if preset_or_file:
+        values = _read_yaml(preset_or_file)
+    for item in overrides:
+        key, value = _parse_override(item)
+        _assign(values, key, value)
+    try:
+        return Config.model_validate(values)
+    except ValidationError as error:
+        raise ConfigError(f"invalid configuration ({preset_or_file or 'defaults'}):\n{error}") from error
+
+
+def save_config(config: Config, path: str | Path) -> None:
+    """Write the resolved configuration as YAML."""
+    Path(path).write_text(yaml.safe_dump(config.model_dump(mode="json"), sort_keys=False))
+
+
+def read_run_config(path: str | Path) -> Config:
+    """Read a configuration written by ``save_config``."""
+    return load_config(str(path))
+
+
+def _read_yaml(preset_or_file: str) -> dict[str, Any]:
+    path = Path(preset_or_file)
+    if path.suffix in (".yaml", ".yml") or path.exists():
+        if not path.is_file():
+            raise ConfigError(f"{path}: no such config file")
+        text = path.read_text()
+    else:
+        preset = resources.files("slhsp") / "configs" / f"{preset_or_file}.yaml"
+        if not preset.is_file():
+            raise ConfigError(
+                f"unknown preset {preset_or_file!r}; presets: {', '.join(preset_names())}, "
+                "or give a path to a YAML file"
+            )
+        text = preset.read_text()
+    try:
+        values = yaml.safe_load(text) or {}
+    except yaml.YAMLError as error:
+        raise ConfigError(f"{preset_or_file}: not valid YAML: {error}") from error
+    if not isinstance(values, Mapping):
+        raise ConfigError(f"{preset_or_file}: a config file holds a mapping")
+    return dict(values)
+
+
+def _parse_override(item: str) -> tuple[str, Any]:
+    key, sep, raw = item.partition("=")
+    if not sep or not key.strip():
+        raise ConfigError(f"override {item!r} is not key=value (e.g. skills.beta=0.02)")
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else None
+    except yaml.YAMLError as error:
+        raise ConfigError(f"override {item!r}: value is not valid YAML") from error
+    return key.strip(), value
+
+
+def _assign(values: dict[str, Any], dotted: str, value: Any) -> None:
+    node = values
+    parts = dotted.split(".")
+    section: type[BaseModel] = Config
+    for part in parts[:-1]:
+        field = section.model_fields.get(part)
+        annotation = getattr(field, "annotation", None) if field else None
+        if not (isinstance(annotation, type) and issubclass(annotation, BaseModel)):
+            raise ConfigError(f"override {dotted!r}: {part!r} is not a config section")
+        section = annotation
+        node = node.setdefault(part, {})
+    if parts[-1] not in section.model_fields:
+        known = ", ".join(section.model_fields)
+        raise ConfigError(f"override {dotted!r}: unknown key {parts[-1]!r} (known: {known})")
+    node[parts[-1]] = value

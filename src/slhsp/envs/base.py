@@ -1,0 +1,137 @@
+"""The small contract every environment implements (BabyAI, symbolic ALFRED, a third one).
+
+Environments know nothing of models. A model only sees the tensor layout that an
+environment's ``ObservationSpec`` declares, the number of actions, and the number of object
+classes that interaction actions take as their argument.
+
+An environment is set up from an :class:`~slhsp.data.episode.Episode` (its ``info`` holds the
+environment's ids), which is how online evaluation runs the tasks of a stored split.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+import numpy as np
+
+from slhsp.data.episode import NO_ARGUMENT, Episode
+
+
+@dataclass(frozen=True)
+class ObservationSpec:
+    """Shape and meaning of one observation.
+
+    ``kind`` is ``"categorical"`` for an int array of shape [rows, features] whose column f
+    takes values in ``range(vocab_sizes[f])`` (BabyAI's grid cells, ALFRED's symbolic view), or
+    ``"features"`` for a float array of any shape (precomputed ResNet-18 maps, 512 x 7 x 7).
+    """
+
+    kind: str
+    shape: tuple[int, ...]
+    dtype: str
+    vocab_sizes: tuple[int, ...] = ()
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("categorical", "features"):
+            raise ValueError(f"unknown observation kind {self.kind!r}")
+        if self.kind == "categorical" and (
+            len(self.shape) != 2 or len(self.vocab_sizes) != self.shape[1]
+        ):
+            raise ValueError("a categorical observation is [rows, features] with one vocab each")
+
+
+@dataclass(frozen=True)
+class ActionSpace:
+    """The discrete actions and the object classes that interaction actions take."""
+
+    actions: tuple[str, ...]
+    arguments: tuple[str, ...] = ()
+    interactions: frozenset[int] = frozenset()
+
+    @property
+    def num_actions(self) -> int:
+        """Number of discrete actions."""
+        return len(self.actions)
+
+    @property
+    def num_arguments(self) -> int:
+        """Number of object classes (0 when actions take no argument)."""
+        return len(self.arguments)
+
+    def needs_argument(self, action: int) -> bool:
+        """Whether ``action`` names an object class."""
+        return action in self.interactions
+
+
+@dataclass(frozen=True)
+class StepResult:
+    """What one step did: the new observation, whether the action took effect and why not."""
+
+    observation: np.ndarray
+    success: bool
+    reason: str = ""
+    done: bool = False
+
+
+class Environment(ABC):
+    """An online environment whose tasks come from stored episodes.
+
+    Usage: ``reset(episode)``, then ``step`` until ``StepResult.done``; ``goal_reached()``
+    tells whether the task goal holds. For subtask evaluation, ``replay(episode, step)`` sets up
+    the state after the expert prefix, ``start_subtask`` arms the check of one subtask and
+    ``subtask_done`` reports it after each step.
+    """
+
+    name: str = ""
+    action_space: ActionSpace
+    observation_spec: ObservationSpec
+    max_steps: int = 1000
+    max_failures: int = 10
+
+    @abstractmethod
+    def reset(self, episode: Episode) -> np.ndarray:
+        """Set up the task of ``episode`` and return the first observation."""
+
+    @abstractmethod
+    def step(self, action: int, argument: int = NO_ARGUMENT) -> StepResult:
+        """Execute one action; a failed action returns ``success=False`` and never raises."""
+
+    @abstractmethod
+    def goal_reached(self) -> bool:
+        """Whether the current state satisfies the episode's goal."""
+
+    @abstractmethod
+    def start_subtask(self, episode: Episode, index: int) -> None:
+        """Arm the success check of subtask ``index`` of ``episode`` from the current state."""
+
+    @abstractmethod
+    def subtask_done(self) -> bool:
+        """Whether the armed subtask's condition holds after the last step."""
+
+    @abstractmethod
+    def describe(self) -> str:
+        """The current observation as a short text for people."""
+
+    def replay(self, episode: Episode, until_step: int) -> np.ndarray:
+        """Reset to ``episode`` and execute its expert actions before ``until_step``."""
+        observation = self.reset(episode)
+        for t in range(until_step):
+            result = self.step(int(episode.actions[t]), int(episode.action_args[t]))
+            observation = result.observation
+        return observation
+
+    def navigate(self, target: str) -> list[tuple[int, int]] | None:
+        """Expert actions that bring the agent in reach of ``target`` (None: no navigator)."""
+        del target
+        return None
+
+    @property
+    @abstractmethod
+    def steps_taken(self) -> int:
+        """Actions executed since the last reset."""
+
+    @property
+    @abstractmethod
+    def failures(self) -> int:
+        """Failed actions since the last reset."""
