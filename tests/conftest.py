@@ -20,7 +20,7 @@ def _alfred_root() -> Path | None:
 
 @pytest.fixture(scope="session")
 def alfred_root() -> Path:
-    """The ALFRED json data root; skips the test when neither SLHSP_ALFRED nor ../shared/alfred has it."""
+    """The ALFRED json root; skips when neither SLHSP_ALFRED nor ../shared/alfred holds it."""
     root = _alfred_root()
     if root is None:
         pytest.skip(

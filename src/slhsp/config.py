@@ -29,9 +29,13 @@ class DataConfig(_Section):
     valid: dict[str, str] = Field(
         default_factory=dict, description="validation splits by name -> episode store"
     )
-    seg_percent: float = Field(10.0, ge=0, le=100, description="% of train trajectories with segmentation")
-    ann_percent: float = Field(10.0, ge=0, le=100, description="% of train trajectories with instructions")
-    split_seed: int | None = Field(None, description="seed of the sparse split (None: the run seed)")
+    seg_percent: float = Field(
+        10.0, ge=0, le=100, description="% of train trajectories that keep their segmentation"
+    )
+    ann_percent: float = Field(
+        10.0, ge=0, le=100, description="% of train trajectories that keep their instructions"
+    )
+    split_seed: int | None = Field(None, description="seed of the sparse split (None: run seed)")
     max_episodes: int | None = Field(None, ge=1, description="use only the first N train episodes")
 
 
@@ -70,7 +74,9 @@ class SkillsConfig(StageConfig):
 class DescriberConfig(StageConfig):
     """Describer pi_de: a T5 model."""
 
-    pretrained: str | None = Field(None, description="local T5 checkpoint to fine-tune (None: train from scratch)")
+    pretrained: str | None = Field(
+        None, description="local T5 checkpoint folder to fine-tune (None: train from scratch)"
+    )
     d_model: int = Field(128, ge=8, description="T5 width when trained from scratch")
     n_layers: int = Field(2, ge=1, description="T5 encoder and decoder layers from scratch")
     n_heads: int = Field(4, ge=1, description="T5 attention heads from scratch")
@@ -93,7 +99,9 @@ class AgentConfig(_Section):
     """The hierarchical policy at inference."""
 
     sample_skill: bool = Field(False, description="sample z from the prior (False: its mean)")
-    boundary_threshold: float = Field(0.5, gt=0, lt=1, description="separator probability that ends a subtask")
+    boundary_threshold: float = Field(
+        0.5, gt=0, lt=1, description="separator probability above which a subtask ends"
+    )
     max_subtask_steps: int = Field(60, ge=1, description="steps before a subtask is abandoned")
     max_subtasks: int = Field(25, ge=1, description="instructions before the plan is cut")
 
@@ -133,7 +141,8 @@ def load_config(preset_or_file: str | None = None, overrides: Iterable[str] = ()
     try:
         return Config.model_validate(values)
     except ValidationError as error:
-        raise ConfigError(f"invalid configuration ({preset_or_file or 'defaults'}):\n{error}") from error
+        source = preset_or_file or "defaults"
+        raise ConfigError(f"invalid configuration ({source}):\n{error}") from error
 
 
 def save_config(config: Config, path: str | Path) -> None:

@@ -11,10 +11,11 @@ import typer
 
 @contextmanager
 def user_errors(*kinds: type[BaseException]) -> Iterator[None]:
-    """Turn the given exception kinds (default: ValueError, OSError) into a clean exit."""
+    """Turn the given exception kinds (default: ValueError, OSError, RuntimeError) into exit 2."""
+    caught = kinds or (ValueError, OSError, RuntimeError)
     try:
         yield
-    except (kinds or (ValueError, OSError, RuntimeError)) as error:
+    except caught as error:
         typer.secho(f"error: {error}", fg=typer.colors.RED, err=True)
         raise typer.Exit(code=2) from error
 

@@ -22,7 +22,7 @@ import tempfile
 import zipfile
 from collections.abc import Iterable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 import numpy as np
 
@@ -31,6 +31,7 @@ from slhsp.data.episode import Episode, EpisodeError, Subtask
 FORMAT_NAME = "slhsp-episodes"
 SCHEMA_VERSION = 1
 _ARRAYS = ("header", "observations", "actions", "action_args")
+_FIXED_TIME = (1980, 1, 1, 0, 0, 0)
 
 
 class EpisodeStoreError(RuntimeError):
@@ -47,12 +48,14 @@ def save_episodes(path: str | Path, episodes: Sequence[Episode]) -> Path:
     handle, temp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(handle, "wb") as stream:
-            np.savez(
+            _write_archive(
                 stream,
-                header=np.frombuffer(json.dumps(header).encode("utf-8"), dtype=np.uint8),
-                observations=observations,
-                actions=actions,
-                action_args=action_args,
+                {
+                    "header": np.frombuffer(json.dumps(header).encode("utf-8"), dtype=np.uint8),
+                    "observations": observations,
+                    "actions": actions,
+                    "action_args": action_args,
+                },
             )
             stream.flush()
             os.fsync(stream.fileno())
@@ -61,6 +64,15 @@ def save_episodes(path: str | Path, episodes: Sequence[Episode]) -> Path:
         Path(temp_name).unlink(missing_ok=True)
         raise
     return path
+
+
+def _write_archive(stream: BinaryIO, arrays: dict[str, np.ndarray]) -> None:
+    """An ``.npz`` archive with fixed member timestamps, so equal data gives equal bytes."""
+    with zipfile.ZipFile(stream, "w", compression=zipfile.ZIP_STORED, allowZip64=True) as archive:
+        for name, array in arrays.items():
+            member = zipfile.ZipInfo(f"{name}.npy", date_time=_FIXED_TIME)
+            with archive.open(member, "w", force_zip64=True) as out:
+                np.lib.format.write_array(out, np.ascontiguousarray(array), allow_pickle=False)
 
 
 def load_episodes(path: str | Path) -> list[Episode]:

@@ -1,0 +1,53 @@
+"""Configuration: defaults, presets, files, overrides and their errors."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from slhsp.config import Config, ConfigError, load_config, save_config
+
+
+def test_defaults_validate() -> None:
+    config = load_config()
+    assert isinstance(config, Config)
+    assert config.skills.beta == 0.01
+
+
+def test_overrides_are_typed() -> None:
+    config = load_config(None, ["skills.beta=0.02", "data.ann_percent=5", "seed=3"])
+    assert config.skills.beta == 0.02 and config.data.ann_percent == 5.0 and config.seed == 3
+
+
+@pytest.mark.parametrize(
+    ("override", "message"),
+    [
+        ("skills.betta=1", "unknown key"),
+        ("nosuch.x=1", "not a config section"),
+        ("data.ann_percent=150", "less than or equal"),
+        ("seed", "key=value"),
+        ("model.d_model=abc", "d_model"),
+    ],
+)
+def test_bad_overrides_fail_clearly(override: str, message: str) -> None:
+    with pytest.raises(ConfigError, match=message):
+        load_config(None, [override])
+
+
+def test_file_round_trip(tmp_path: Path) -> None:
+    config = load_config(None, ["model.z_dim=7"])
+    path = tmp_path / "config.yaml"
+    save_config(config, path)
+    assert load_config(str(path)) == config
+
+
+def test_unknown_preset_and_bad_files(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match="unknown preset"):
+        load_config("nonexistent-preset")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("model: [1, 2")
+    with pytest.raises(ConfigError, match="not valid YAML"):
+        load_config(str(bad))
+    with pytest.raises(ConfigError, match="no such config file"):
+        load_config(str(tmp_path / "missing.yaml"))
