@@ -1,0 +1,693 @@
+"""One training loop for every stage: AdamW, step-decay LR, clipping, checkpoint/resume, DDP, logs.
+
+A stage calls :func:`fit` with its model, a loss function and its examples. The stage's folder
+``run_dir/<stage>/`` receives
+
+- ``log.csv``: one row every ``trainer.log_every`` steps (step, epoch, loss, lr, units/s, metrics);
+- ``history.csv``: one row per epoch (the same rows as ``TrainResult.history``);
+- ``tb/``: TensorBoard events (when ``trainer.tensorboard``);
+- ``checkpoint.pt``: the full training state every ``trainer.checkpoint_every`` steps and at each
+  epoch end (deleted once the stage is finished);
+- ``model.safetensors`` and ``done.json`` when the stage is finished.
+
+Determinism and resume. The batch order of an epoch is a pure function of ``(seed, epoch)``
+(:func:`slhsp.data.batching.epoch_batches`), and before every step the python, numpy and torch
+generators are reseeded from ``(seed, stage, step, rank)``. Dropout masks, sampled latents and any
+random choice in ``collate`` are therefore the same whether or not the run was interrupted, and a
+checkpoint needs no generator state: it holds the full model state dict (frozen parts included),
+the AdamW state, the step, the epoch, the position within the epoch, the running log sums and the
+history. A run killed at any point resumes from its last checkpoint and ends with the same weights,
+bit for bit, as an uninterrupted run (on CPU; on GPU only as far as the kernels are deterministic).
+
+Loss normalisation. ``loss_fn`` returns the SUM of the loss over the batch's units and the number
+of units; the trainer divides by the unit count summed over all ranks, so the gradient of a
+global batch is the same on one process or on many.
+
+Speed. Per-step figures stay on the device and are reduced once every ``log_every`` steps (one
+synchronisation for the loss, the metrics, the unit counts and the NaN check); a NaN or infinite
+loss is therefore detected at the next log or checkpoint step, named by the exact step where it
+first appeared, and no checkpoint is written after it.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import random
+import time
+import zlib
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch.nn.parallel import DistributedDataParallel
+from tqdm.auto import tqdm
+
+from slhsp.config import StageConfig, TrainerConfig
+from slhsp.data.batching import epoch_batches, shard_batch
+from slhsp.training import checkpoint as files
+from slhsp.training import distributed
+from slhsp.training.checkpoint import CheckpointError
+
+# A metric is a sum over the batch's units (divided by the unit count when logged) or a pair
+# (sum, denominator) for figures with their own denominator (e.g. accuracy on interaction steps).
+Number = torch.Tensor | float | int
+MetricValue = Number | tuple[Number, Number]
+
+CHECKPOINT = "checkpoint.pt"
+WEIGHTS = "model.safetensors"
+DONE = "done.json"
+LOG = "log.csv"
+HISTORY = "history.csv"
+CHECKPOINT_FORMAT = 1
+
+
+@dataclass
+class LossOutput:
+    """What a stage's loss function returns for one batch (or one rank's share of it)."""
+
+    total: torch.Tensor  # SUM of the loss over the batch's units, scalar with grad
+    count: torch.Tensor | float  # number of units summed; the trainer divides by the global count
+    # extra figures: sums over the units (logged divided by the unit count), or (sum, denominator)
+    metrics: dict[str, MetricValue] = field(default_factory=dict)
+
+
+@dataclass
+class TrainResult:
+    """Summary of a finished stage (also stored in ``done.json``)."""
+
+    stage: str
+    steps: int
+    epochs: int
+    final_loss: float
+    history: list[dict[str, float]]  # one row per epoch
+    weights_path: Path  # run_dir/<stage>/model.safetensors
+
+
+class NonFiniteLossError(FloatingPointError):
+    """The loss became NaN or infinite; the message names the stage, step and epoch."""
+
+
+LossFn = Callable[[torch.nn.Module, Any], LossOutput]
+
+
+def learning_rate(optim: StageConfig, epoch: int) -> float:
+    """Step decay (paper 4.4): ``lr`` for 0-based epochs < ``decay_epoch``, then ``lr_final``."""
+    return optim.lr if epoch < optim.decay_epoch else optim.lr_final
+
+
+def make_optimizer(model: torch.nn.Module, optim: StageConfig) -> torch.optim.AdamW:
+    """AdamW over the parameters that require gradients (frozen submodules are left out)."""
+    params = [p for p in model.parameters() if p.requires_grad]
+    if not params:
+        raise ValueError(f"{type(model).__name__} has no trainable parameters")
+    return torch.optim.AdamW(params, lr=optim.lr, weight_decay=optim.weight_decay)
+
+
+def to_device(batch: Any, device: torch.device | str) -> Any:
+    """Move every tensor in a (nested) dict/list/tuple batch to ``device``."""
+    if isinstance(batch, torch.Tensor):
+        return batch.to(device, non_blocking=True)
+    if isinstance(batch, Mapping):
+        return type(batch)({k: to_device(v, device) for k, v in batch.items()})
+    if isinstance(batch, tuple) and hasattr(batch, "_fields"):  # namedtuple
+        return type(batch)(*(to_device(v, device) for v in batch))
+    if isinstance(batch, list | tuple):
+        return type(batch)(to_device(v, device) for v in batch)
+    return batch
+
+
+def normalised_loss(total: torch.Tensor, count: torch.Tensor | float) -> torch.Tensor:
+    """``total`` divided by the unit count (a zero count gives a zero loss, not NaN)."""
+    if isinstance(count, torch.Tensor):
+        return total / count.to(total.dtype).clamp_min(1e-12)
+    return total / max(float(count), 1e-12)
+
+
+def stage_dir(run_dir: Path, stage: str) -> Path:
+    """The folder of one stage inside a run folder."""
+    return Path(run_dir) / stage
+
+
+def stage_done(run_dir: Path, stage: str) -> bool:
+    """True when the stage finished: its ``done.json`` marker and weights are present."""
+    folder = stage_dir(run_dir, stage)
+    return (folder / DONE).is_file() and (folder / WEIGHTS).is_file()
+
+
+def load_weights(model: torch.nn.Module, path: Path) -> None:
+    """Load a stage's ``model.safetensors`` into ``model`` (strict; errors name the file)."""
+    files.load_weights(model, path)
+
+
+def read_result(run_dir: Path, stage: str) -> TrainResult:
+    """The :class:`TrainResult` stored in a finished stage's ``done.json``."""
+    folder = stage_dir(run_dir, stage)
+    record = files.read_json(folder / DONE)
+    try:
+        return TrainResult(
+            stage=record["stage"],
+            steps=int(record["steps"]),
+            epochs=int(record["epochs"]),
+            final_loss=float(record["final_loss"]),
+            history=list(record["history"]),
+            weights_path=folder / record["weights"],
+        )
+    except (KeyError, TypeError, ValueError) as error:
+        raise CheckpointError(f"{folder / DONE}: not a finished-stage marker ({error})") from error
+
+
+def fit(
+    stage: str,
+    model: torch.nn.Module,
+    loss_fn: LossFn,
+    dataset: Sequence[Any],
+    collate: Callable[[list[Any]], Any],
+    optim: StageConfig,
+    trainer: TrainerConfig,
+    run_dir: Path,
+    seed: int,
+    lengths: Sequence[int] | None = None,
+    count_units: Callable[[Any], int] | None = None,
+    evaluate: Callable[[torch.nn.Module], dict[str, float]] | None = None,
+    find_unused_parameters: bool = False,
+) -> TrainResult:
+    """Train ``model`` on ``dataset`` for one stage, resuming or skipping work already on disk.
+
+    ``loss_fn(model, batch)`` always receives the plain model (under torchrun the trainer wraps
+    model and loss together in DDP, so any submodule may be called) and the batch on the device.
+    ``lengths`` turns on length bucketing; ``count_units(batch)`` gives the units (timesteps) of
+    a collated batch for the units/s figure (default: the loss's unit count). ``evaluate(model)``
+    runs after every epoch on rank 0 in eval mode under ``torch.no_grad()``; its figures join the
+    epoch's history row as ``eval/<name>``. ``find_unused_parameters`` is passed to DDP (needed
+    when some trainable parameters get no gradient in a step). A finished stage is not retrained:
+    its stored weights are loaded into ``model`` and its stored result is returned.
+    """
+    if stage_done(run_dir, stage):
+        result = read_result(run_dir, stage)
+        load_weights(model, result.weights_path)
+        return result
+    if optim.epochs > 0 and len(dataset) == 0:
+        raise ValueError(f"stage {stage!r}: the dataset is empty")
+    job = _Job(
+        stage, model, loss_fn, dataset, collate, optim, trainer, Path(run_dir), seed,
+        lengths, count_units, evaluate, find_unused_parameters,
+    )  # fmt: skip
+    ctx = distributed.setup(trainer.device)
+    try:
+        return _StageRun(job, ctx).run()
+    finally:
+        distributed.teardown(ctx)
+
+
+@dataclass(frozen=True)
+class _Job:
+    """The arguments of one :func:`fit` call."""
+
+    stage: str
+    model: torch.nn.Module
+    loss_fn: LossFn
+    dataset: Sequence[Any]
+    collate: Callable[[list[Any]], Any]
+    optim: StageConfig
+    trainer: TrainerConfig
+    run_dir: Path
+    seed: int
+    lengths: Sequence[int] | None
+    count_units: Callable[[Any], int] | None
+    evaluate: Callable[[torch.nn.Module], dict[str, float]] | None
+    find_unused_parameters: bool
+
+
+def seed_everything(seed: int, device: torch.device | None = None) -> None:
+    """Seed python, numpy and torch (CPU, and the CUDA device in use) from one integer."""
+    random.seed(seed)
+    np.random.seed(seed % 2**32)
+    torch.default_generator.manual_seed(seed)
+    if device is not None and device.type == "cuda":
+        torch.cuda.manual_seed(seed)
+
+
+def derived_seed(*parts: int) -> int:
+    """A 63-bit seed mixed from integers (splitmix64), so nearby inputs give unrelated seeds."""
+    state = 0x9E3779B97F4A7C15
+    mask = 2**64 - 1
+    for part in parts:
+        state = (state ^ (part & mask)) * 0xBF58476D1CE4E5B9 & mask
+        state = (state ^ (state >> 27)) * 0x94D049BB133111EB & mask
+        state ^= state >> 31
+    return state >> 1
+
+
+class _Sums:
+    """Per-step figures kept on the device, reduced over ranks in one go at each sync."""
+
+    def __init__(self) -> None:
+        self.names: tuple[str, ...] | None = None  # columns after the step loss, fixed by step 1
+        self.rows: list[list[Number]] = []  # pending steps: [step loss, *columns]
+        self.first_step = 0  # global step number of rows[0]
+        self.window: dict[str, float] = {}  # reduced sums since the last log row
+        self.epoch: dict[str, float] = {}  # reduced sums since the epoch began
+
+    def add(self, step: int, row: list[Number], names: tuple[str, ...]) -> None:
+        if self.names is None:
+            self.names = names
+        elif names != self.names:
+            raise ValueError(
+                f"loss_fn returned metrics {names[4:]} at step {step}, but {self.names[4:]} "
+                "before: every batch must report the same metric names"
+            )
+        if not self.rows:
+            self.first_step = step
+        self.rows.append(row)
+
+    def sync(self, ctx: distributed.Distributed, device: torch.device) -> list[float]:
+        """Reduce pending steps into the window and epoch sums; returns the global step losses."""
+        if not self.rows:
+            return []
+        columns = list(zip(*self.rows, strict=True))
+        flat = torch.cat([_as_float64(column, device) for column in columns])
+        values = distributed.all_reduce_sum(ctx, flat).tolist()
+        steps = len(self.rows)
+        step_losses = values[:steps]
+        assert self.names is not None
+        for i, name in enumerate(self.names, start=1):
+            column_sum = math.fsum(values[i * steps : (i + 1) * steps])
+            self.window[name] = self.window.get(name, 0.0) + column_sum
+            self.epoch[name] = self.epoch.get(name, 0.0) + column_sum
+        self.rows = []
+        return step_losses
+
+    def state(self) -> dict[str, Any]:
+        assert not self.rows, "sync before saving"
+        return {"window": dict(self.window), "epoch": dict(self.epoch)}
+
+    def load(self, state: Mapping[str, Any]) -> None:
+        self.window = dict(state["window"])
+        self.epoch = dict(state["epoch"])
+
+
+def _as_float64(values: Sequence[Number], device: torch.device) -> torch.Tensor:
+    tensors = [v for v in values if isinstance(v, torch.Tensor)]
+    if len(tensors) == len(values):
+        flat = torch.stack([t.detach().reshape(()).to(torch.float64) for t in tensors])
+        return flat.to(device)
+    return torch.tensor(
+        [float(v.detach()) if isinstance(v, torch.Tensor) else float(v) for v in values],
+        dtype=torch.float64,
+        device=device,
+    )
+
+
+def _figures(sums: Mapping[str, float]) -> dict[str, float]:
+    """Loss, gradient norm and metric means from reduced sums."""
+    count = sums.get("count", 0.0)
+    out = {"loss": sums.get("total", 0.0) / count if count else math.nan}
+    if "grad_norm" in sums:
+        out["grad_norm"] = sums["grad_norm"] / sums["steps"]
+    for name, value in sums.items():
+        if name.startswith("metric:"):
+            key = name[len("metric:") :]
+            denominator = sums.get(f"denom:{key}", count)
+            out[key] = value / denominator if denominator else math.nan
+    return out
+
+
+class _LossModule(torch.nn.Module):
+    """Model and loss as one module, so DDP's forward covers whatever the loss calls."""
+
+    def __init__(self, model: torch.nn.Module, loss_fn: LossFn) -> None:
+        super().__init__()
+        self.model = model
+        self.loss_fn = loss_fn
+
+    def forward(self, batch: Any) -> LossOutput:
+        return self.loss_fn(self.model, batch)
+
+
+class _StageRun:
+    """State of one call of :func:`fit` (one stage on one rank)."""
+
+    def __init__(self, job: _Job, ctx: distributed.Distributed) -> None:
+        self.job, self.ctx, self.device = job, ctx, ctx.device
+        self.stage, self.model, self.optim = job.stage, job.model, job.optim
+        self.folder = stage_dir(job.run_dir, job.stage)
+        if job.lengths is not None and len(job.lengths) != len(job.dataset):
+            raise ValueError(
+                f"stage {job.stage!r}: {len(job.lengths)} lengths for {len(job.dataset)} examples"
+            )
+        if job.trainer.num_threads > 0:
+            torch.set_num_threads(job.trainer.num_threads)
+        seed_everything(job.seed, self.device)
+        self.model.to(self.device)
+        self.model.train()
+        self.optimizer = make_optimizer(self.model, self.optim)
+        self.params = [p for group in self.optimizer.param_groups for p in group["params"]]
+        self.step = 0  # optimisation steps done
+        self.epoch = 0  # 0-based epoch in progress
+        self.position = 0  # batches of that epoch done
+        self.history: list[dict[str, float]] = []
+        self.sums = _Sums()
+        self.n_batches = math.ceil(len(job.dataset) / self.optim.batch_size)
+        self.stage_key = zlib.crc32(job.stage.encode())
+        self._resume()
+        self.forward: Callable[[Any], LossOutput] = self._wrap(job.find_unused_parameters)
+        self.writer: Any = None  # TensorBoard SummaryWriter on rank 0
+        self.log_file: Any = None
+        self.log_writer: csv.DictWriter[str] | None = None
+        self.window_start = time.perf_counter()
+
+    # ---- setup -----------------------------------------------------------------------------
+
+    def _fingerprint(self) -> dict[str, Any]:
+        o = self.optim
+        return {
+            "seed": self.job.seed, "examples": len(self.job.dataset), "batch_size": o.batch_size,
+            "bucketing": self.job.lengths is not None, "lr": o.lr, "lr_final": o.lr_final,
+            "decay_epoch": o.decay_epoch, "weight_decay": o.weight_decay, "grad_clip": o.grad_clip,
+        }  # fmt: skip
+
+    def _resume(self) -> None:
+        path = self.folder / CHECKPOINT
+        if self.ctx.is_main:
+            files.remove_stale_temporaries(path)
+        if not path.is_file():
+            return
+        state = files.load_checkpoint(path)
+        if state.get("format") != CHECKPOINT_FORMAT or state.get("stage") != self.stage:
+            raise CheckpointError(f"{path}: not a checkpoint of stage {self.stage!r}")
+        stored, now = state["fingerprint"], self._fingerprint()
+        changed = [f"{k}: {stored.get(k)!r} -> {v!r}" for k, v in now.items() if stored.get(k) != v]
+        if changed:
+            raise CheckpointError(
+                f"{path}: written with other settings ({'; '.join(changed)}); restore them or "
+                "delete the checkpoint to restart the stage"
+            )
+        try:
+            self.model.load_state_dict(state["model"])
+        except RuntimeError as error:
+            raise CheckpointError(f"{path}: does not fit the model: {error}") from error
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.step, self.epoch, self.position = state["step"], state["epoch"], state["position"]
+        self.history = list(state["history"])
+        self.sums.load(state["sums"])
+
+    def _wrap(self, find_unused_parameters: bool) -> Callable[[Any], LossOutput]:
+        if not self.ctx.active:
+            return lambda batch: self.job.loss_fn(self.model, batch)
+        device_ids = [self.device] if self.device.type == "cuda" else None
+        return DistributedDataParallel(
+            _LossModule(self.model, self.job.loss_fn),
+            device_ids=device_ids,
+            find_unused_parameters=find_unused_parameters,
+        )
+
+    def _open_logs(self) -> None:
+        if not self.ctx.is_main:
+            return
+        self.folder.mkdir(parents=True, exist_ok=True)
+        log_path = self.folder / LOG
+        header = _truncate_log(log_path, self.step)
+        self.log_file = log_path.open("a", newline="")
+        if header:
+            self.log_writer = csv.DictWriter(
+                self.log_file, header, restval="", extrasaction="ignore"
+            )
+        if self.job.trainer.tensorboard:
+            from torch.utils.tensorboard import SummaryWriter  # slow import: only when used
+
+            self.writer = SummaryWriter(str(self.folder / "tb"), purge_step=self.step + 1)
+
+    def _close_logs(self) -> None:
+        if self.log_file is not None:
+            self.log_file.close()
+        if self.writer is not None:
+            self.writer.close()
+
+    # ---- the loop --------------------------------------------------------------------------
+
+    def run(self) -> TrainResult:
+        self._open_logs()
+        bar = tqdm(
+            total=self.optim.epochs * self.n_batches,
+            initial=min(self.step, self.optim.epochs * self.n_batches),
+            desc=self.stage,
+            disable=not (self.job.trainer.progress and self.ctx.is_main),
+            dynamic_ncols=True,
+        )
+        try:
+            while self.epoch < self.optim.epochs:
+                self._train_epoch(bar)
+            result = self._finish()
+        finally:
+            bar.close()
+            self._close_logs()
+        distributed.barrier(self.ctx)
+        return result
+
+    def _train_epoch(self, bar: Any) -> None:
+        lr = learning_rate(self.optim, self.epoch)
+        for group in self.optimizer.param_groups:
+            group["lr"] = lr
+        batches = epoch_batches(
+            len(self.job.dataset),
+            self.optim.batch_size,
+            self.job.seed,
+            self.epoch,
+            self.job.lengths,
+        )
+        epoch_start, steps_before = time.perf_counter(), self.step
+        while self.position < len(batches):
+            self._train_step(batches[self.position])
+            self.position += 1
+            bar.update(1)
+            if self.step % self.job.trainer.log_every == 0:
+                self._log_window(lr, bar)
+            if self.step % self.job.trainer.checkpoint_every == 0 and self.position < len(batches):
+                self._checkpoint()
+        self._end_epoch(lr, epoch_start, self.step - steps_before, bar)
+
+    def _train_step(self, global_batch: np.ndarray) -> None:
+        ctx = self.ctx
+        self.step += 1
+        rng_seed = derived_seed(self.job.seed, self.stage_key, self.step, ctx.rank)
+        seed_everything(rng_seed, self.device)
+        indices = shard_batch(global_batch, ctx.rank, ctx.world_size)
+        idle = len(indices) == 0  # a short last batch leaves some ranks without examples
+        if idle:
+            indices = global_batch[:1]  # run one example with zero weight to join DDP's reduce
+        batch_cpu = self.job.collate([self.job.dataset[int(i)] for i in indices])
+        units = self.job.count_units(batch_cpu) if self.job.count_units is not None else None
+        batch = to_device(batch_cpu, self.device)
+        out = self._forward(batch)
+        if not (isinstance(out.total, torch.Tensor) and out.total.requires_grad):
+            raise TypeError(
+                f"stage {self.stage!r}: LossOutput.total must be a tensor with grad "
+                f"(got {type(out.total).__name__}); are all parameters frozen?"
+            )
+        total, count = out.total, out.count
+        if idle:
+            total, count = total * 0.0, 0.0
+        if ctx.active:
+            local = count.detach() if isinstance(count, torch.Tensor) else torch.tensor(count)
+            global_count = distributed.all_reduce_sum(
+                ctx, local.to(self.device, torch.float64).reshape(1)
+            )[0]
+        else:
+            global_count = count
+        loss = normalised_loss(total, global_count)
+        (loss * ctx.world_size if ctx.active else loss).backward()
+        share = 1.0 / ctx.world_size  # per-rank share of per-step columns (sums to 1 over ranks)
+        names = ["total", "count", "units", "steps"]
+        if units is None:
+            units = count
+        row: list[Number] = [loss.detach(), total.detach(), count, 0.0 if idle else units, share]
+        if self.optim.grad_clip > 0:
+            norm = torch.nn.utils.clip_grad_norm_(self.params, self.optim.grad_clip)
+            names.append("grad_norm")
+            row.append(norm * share)  # equal on all ranks
+        self.optimizer.step()
+        self.optimizer.zero_grad(set_to_none=True)
+        for key in sorted(out.metrics):
+            value = out.metrics[key]
+            if isinstance(value, tuple):
+                names += [f"metric:{key}", f"denom:{key}"]
+                row += [value[0], value[1]] if not idle else [0.0, 0.0]
+            else:
+                names.append(f"metric:{key}")
+                row.append(value if not idle else 0.0)
+        self.sums.add(self.step, row, tuple(names))
+
+    def _forward(self, batch: Any) -> LossOutput:
+        try:
+            return self.forward(batch)
+        except RuntimeError as error:
+            if self.ctx.active and "find_unused_parameters" in str(error):
+                raise RuntimeError(
+                    f"stage {self.stage!r}, step {self.step}: some trainable parameters got no "
+                    "gradient under DDP; call fit(..., find_unused_parameters=True)"
+                ) from error
+            raise
+
+    def _sync(self) -> None:
+        """Reduce pending figures; stop on a non-finite loss before anything is written."""
+        first = self.sums.first_step
+        step_losses = self.sums.sync(self.ctx, self.device)
+        for offset, value in enumerate(step_losses):
+            if not math.isfinite(value):
+                raise NonFiniteLossError(
+                    f"stage {self.stage!r}: loss is {value} at step {first + offset} "
+                    f"(epoch {self.epoch + 1} of {self.optim.epochs}); the last good checkpoint "
+                    f"is {self.folder / CHECKPOINT}"
+                )
+
+    def _log_window(self, lr: float, bar: Any) -> None:
+        self._sync()
+        window, self.sums.window = self.sums.window, {}
+        if not window:
+            return
+        now = time.perf_counter()
+        elapsed, self.window_start = now - self.window_start, now
+        row = {"step": self.step, "epoch": self.epoch + 1, **_figures(window)}
+        row["lr"] = lr
+        row["units_per_s"] = window.get("units", 0.0) / elapsed if elapsed > 0 else math.nan
+        if not self.ctx.is_main:
+            return
+        if self.log_writer is None:
+            self.log_writer = csv.DictWriter(self.log_file, list(row), extrasaction="ignore")
+            self.log_writer.writeheader()
+        self.log_writer.writerow(row)
+        self.log_file.flush()
+        bar.set_postfix(loss=f"{row['loss']:.4g}", lr=f"{lr:.2g}", refresh=False)
+        if self.writer is not None:
+            for key, value in row.items():
+                if key not in ("step", "epoch"):
+                    self.writer.add_scalar(f"train/{key}", value, self.step)
+
+    def _checkpoint(self) -> None:
+        self._sync()
+        if self.ctx.is_main:
+            files.save_checkpoint(self.folder / CHECKPOINT, self._state())
+
+    def _state(self) -> dict[str, Any]:
+        return {
+            "format": CHECKPOINT_FORMAT,
+            "stage": self.stage,
+            "fingerprint": self._fingerprint(),
+            "model": self.model.state_dict(),
+            "optimizer": self.optimizer.state_dict(),
+            "step": self.step,
+            "epoch": self.epoch,
+            "position": self.position,
+            "history": self.history,
+            "sums": self.sums.state(),
+        }
+
+    def _end_epoch(self, lr: float, epoch_start: float, steps: int, bar: Any) -> None:
+        self._log_window(lr, bar)
+        train_time = time.perf_counter() - epoch_start
+        epoch_sums, self.sums.epoch = self.sums.epoch, {}
+        figures = _figures(epoch_sums)
+        row: dict[str, float] = {"epoch": self.epoch + 1, "step": self.step}
+        row.update({f"train_{k}": v for k, v in figures.items()})
+        row["lr"] = lr
+        row.update(self._evaluate())
+        row["time_s"] = train_time
+        row["steps_per_s"] = steps / train_time if train_time > 0 else math.nan
+        units = epoch_sums.get("units", 0.0)
+        row["units_per_s"] = units / train_time if train_time > 0 else math.nan
+        self.history.append(row)
+        self.epoch += 1
+        self.position = 0
+        if self.ctx.is_main:
+            _write_history(self.folder / HISTORY, self.history)
+            if self.writer is not None:
+                for key, value in row.items():
+                    if key not in ("epoch", "step"):
+                        tag = key if key.startswith("eval/") else f"epoch/{key}"
+                        self.writer.add_scalar(tag, value, self.step)
+        self._checkpoint()
+
+    def _evaluate(self) -> dict[str, float]:
+        if self.job.evaluate is None:
+            return {}
+        figures: dict[str, float] = {}
+        if self.ctx.is_main:
+            seed_everything(
+                derived_seed(self.job.seed, self.stage_key, self.step, 2**32), self.device
+            )
+            self.model.eval()
+            start = time.perf_counter()
+            with torch.no_grad():
+                figures = {f"eval/{k}": float(v) for k, v in self.job.evaluate(self.model).items()}
+            figures["eval_time_s"] = time.perf_counter() - start
+            self.model.train()
+        shared = distributed.broadcast_from_main(self.ctx, figures)
+        assert isinstance(shared, dict)
+        return shared
+
+    def _finish(self) -> TrainResult:
+        final_loss = self.history[-1].get("train_loss", math.nan) if self.history else math.nan
+        result = TrainResult(
+            stage=self.stage,
+            steps=self.step,
+            epochs=self.epoch,
+            final_loss=float(final_loss),
+            history=self.history,
+            weights_path=self.folder / WEIGHTS,
+        )
+        if self.ctx.is_main:
+            files.save_weights(self.model, result.weights_path)
+            record = asdict(result)
+            record["weights"] = WEIGHTS
+            del record["weights_path"]
+            record["optim"] = self.optim.model_dump(mode="json")
+            record["trainer"] = self.job.trainer.model_dump(mode="json")
+            record["seed"] = self.job.seed
+            record["world_size"] = self.ctx.world_size
+            files.write_json(self.folder / DONE, record)
+            (self.folder / CHECKPOINT).unlink(missing_ok=True)
+        return result
+
+
+def _truncate_log(path: Path, last_step: int) -> list[str] | None:
+    """Drop log rows after ``last_step`` (written after the checkpoint we resume from)."""
+    if not path.is_file():
+        return None
+    with path.open(newline="") as handle:
+        rows = list(csv.reader(handle))
+    if not rows:
+        return None
+    header, kept = rows[0], [rows[0]]
+    for row in rows[1:]:
+        if len(row) != len(header):
+            continue  # a line torn by a kill
+        try:
+            if int(row[0]) <= last_step:
+                kept.append(row)
+        except ValueError:
+            continue
+
+    def write(temporary: Path) -> None:
+        with temporary.open("w", newline="") as out:
+            csv.writer(out).writerows(kept)
+
+    files.atomic_write(path, write)
+    return header
+
+
+def _write_history(path: Path, history: list[dict[str, float]]) -> None:
+    columns: list[str] = []
+    for row in history:
+        columns += [k for k in row if k not in columns]
+
+    def write(temporary: Path) -> None:
+        with temporary.open("w", newline="") as out:
+            writer = csv.DictWriter(out, columns, restval="")
+            writer.writeheader()
+            writer.writerows(history)
+
+    files.atomic_write(path, write)
