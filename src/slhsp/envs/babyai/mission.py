@@ -15,7 +15,7 @@ holds once every one of its leaves has succeeded.
 from __future__ import annotations
 
 import copy
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 
 from minigrid.envs.babyai.core.verifier import (
@@ -73,14 +73,14 @@ def leaf_texts(env: MiniGridEnv) -> list[str]:
     return texts
 
 
-def _compose(instr: Instr, texts: object) -> str:
+def _compose(instr: Instr, texts: Iterator[str]) -> str:
     if isinstance(instr, BeforeInstr):
         return f"{_compose(instr.instr_a, texts)}, then {_compose(instr.instr_b, texts)}"
     if isinstance(instr, AfterInstr):
         return f"{_compose(instr.instr_a, texts)} after you {_compose(instr.instr_b, texts)}"
     if isinstance(instr, AndInstr):
         return f"{_compose(instr.instr_a, texts)} and {_compose(instr.instr_b, texts)}"
-    return next(texts)  # type: ignore[call-overload]
+    return next(texts)
 
 
 def record_completions(leaves: Sequence[ActionInstr], sink: list[int]) -> None:
