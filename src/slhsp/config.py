@@ -37,6 +37,8 @@ class DataConfig(_Section):
     )
     split_seed: int | None = Field(None, description="seed of the sparse split (None: run seed)")
     max_episodes: int | None = Field(None, ge=1, description="use only the first N train episodes")
+    # the figures each stage writes to metrics.json are computed on these episodes
+    max_valid_episodes: int | None = Field(None, ge=1, description="first N per valid split")
 
 
 class ModelConfig(_Section):
@@ -65,10 +67,24 @@ class StageConfig(_Section):
     grad_clip: float = Field(1.0, ge=0, description="max gradient norm (0: no clipping)")
 
 
+class SeparatorConfig(StageConfig):
+    """Separator pi_se and the segmentation of the unannotated set with it."""
+
+    threshold: float = Field(0.5, gt=0, lt=1, description="end probability of a boundary in D")
+    # annotations of one trajectory share its steps and labels; only the goal text differs
+    one_per_trajectory: bool = Field(False, description="one episode per trajectory")
+
+
 class SkillsConfig(StageConfig):
     """Skill VAE (Algorithm 1)."""
 
     beta: float = Field(0.01, ge=0, description="weight of the KL regulariser (Eq. 5)")
+    # analytic: KL(q || N(0, I)) in closed form; sample: log q(z) - log p(z) at z ~ q (Eq. 5)
+    kl_estimator: Literal["analytic", "sample"] = Field("analytic", description="KL form")
+    # Eq. 5 writes q(z | s_m:n); the paper's text also feeds the goal to the encoder network
+    encoder_goal: bool = Field(False, description="the skill encoder q also reads the goal")
+    # annotations of one trajectory share its steps; q does not read the goal by default
+    one_per_trajectory: bool = Field(True, description="learn from each trajectory once")
 
 
 class DescriberConfig(StageConfig):
@@ -81,6 +97,9 @@ class DescriberConfig(StageConfig):
     n_layers: int = Field(2, ge=1, description="T5 encoder and decoder layers from scratch")
     n_heads: int = Field(4, ge=1, description="T5 attention heads from scratch")
     d_ff: int = Field(256, ge=8, description="T5 feed-forward width from scratch")
+    dropout: float = Field(0.1, ge=0, lt=1, description="T5 dropout from scratch")
+    # goal + previous instructions; the oldest instructions are dropped beyond it
+    max_input_tokens: int = Field(192, ge=8, description="longest describer input in tokens")
     max_new_tokens: int = Field(32, ge=1, description="longest generated instruction")
 
 
@@ -112,7 +131,7 @@ class Config(_Section):
     seed: int = Field(0, description="seed of every random choice in the run")
     data: DataConfig = Field(default_factory=DataConfig)
     model: ModelConfig = Field(default_factory=ModelConfig)
-    separator: StageConfig = Field(default_factory=StageConfig)
+    separator: SeparatorConfig = Field(default_factory=SeparatorConfig)
     skills: SkillsConfig = Field(default_factory=SkillsConfig)
     prior: StageConfig = Field(default_factory=StageConfig)
     describer: DescriberConfig = Field(default_factory=DescriberConfig)
