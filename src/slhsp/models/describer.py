@@ -1,0 +1,204 @@
+"""The describer pi_de(g_j | g_1:j-1, I): a T5 model that writes the next instruction.
+
+The goal and the instructions so far are joined into one input string (``describer_input``);
+the target is the next instruction in its plan form (``Subtask.plan_text``: ALFRED navigation
+becomes "Go to the X"), or the end-of-plan token ``<eop>`` after the last one.
+
+By default a small T5 (``transformers.T5ForConditionalGeneration``) is trained from scratch,
+sized by the describer section of the config, with the run's tokenizer (``data/text.py``).
+``describer.pretrained: PATH`` fine-tunes a local T5 checkpoint (t5-small, as in the paper)
+with its own tokenizer, to which ``<eop>`` is added; nothing is ever downloaded. The T5
+configuration and tokenizer are written next to the weights (``save_spec``), so a run folder
+rebuilds its describer without the original checkpoint.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+from transformers import (
+    AutoTokenizer,
+    GenerationConfig,
+    PreTrainedTokenizerBase,
+    T5Config,
+    T5ForConditionalGeneration,
+)
+
+from slhsp.config import DescriberConfig
+from slhsp.data.batching import pad_sequences, padding_mask
+from slhsp.data.text import END_OF_PLAN
+from slhsp.training.trainer import LossOutput
+
+IGNORE = -100
+
+
+def describer_input(goal: str, previous: Sequence[str]) -> str:
+    """The describer's input text: the goal, then the instructions so far."""
+    done = " ; ".join(previous) if previous else "none"
+    return f"goal: {goal} previous: {done}"
+
+
+class Describer(nn.Module):
+    """T5 wrapper: teacher-forced logits for training, batched greedy planning at inference."""
+
+    def __init__(
+        self,
+        model: T5ForConditionalGeneration,
+        tokenizer: PreTrainedTokenizerBase,
+        max_input_tokens: int,
+        max_new_tokens: int,
+    ) -> None:
+        super().__init__()
+        self.model = model
+        self.tokenizer = tokenizer
+        self.max_input_tokens = max_input_tokens
+        self.max_new_tokens = max_new_tokens
+        self.end_id = int(tokenizer.convert_tokens_to_ids(END_OF_PLAN))
+        self.eos_id = int(tokenizer.eos_token_id)
+        self.pad_id = int(tokenizer.pad_token_id)
+
+    @classmethod
+    def build(cls, config: DescriberConfig, tokenizer: PreTrainedTokenizerBase) -> Describer:
+        """A describer from scratch (run tokenizer) or from ``config.pretrained`` (its own)."""
+        if config.pretrained:
+            path = Path(config.pretrained)
+            if not path.is_dir():
+                raise FileNotFoundError(f"describer.pretrained: {path} is not a local T5 folder")
+            tokenizer = AutoTokenizer.from_pretrained(str(path), local_files_only=True)
+            if END_OF_PLAN not in tokenizer.get_vocab():
+                tokenizer.add_special_tokens({"additional_special_tokens": [END_OF_PLAN]})
+            model = T5ForConditionalGeneration.from_pretrained(str(path), local_files_only=True)
+            model.resize_token_embeddings(len(tokenizer))
+        else:
+            t5 = T5Config(
+                vocab_size=len(tokenizer),
+                d_model=config.d_model,
+                d_kv=config.d_model // config.n_heads,
+                d_ff=config.d_ff,
+                num_layers=config.n_layers,
+                num_heads=config.n_heads,
+                dropout_rate=config.dropout,
+                pad_token_id=tokenizer.pad_token_id,
+                eos_token_id=tokenizer.eos_token_id,
+                decoder_start_token_id=tokenizer.pad_token_id,
+            )
+            model = T5ForConditionalGeneration(t5)
+        return cls(model, tokenizer, config.max_input_tokens, config.max_new_tokens)
+
+    def save_spec(self, folder: Path) -> None:
+        """Write the T5 configuration and the tokenizer to ``folder`` (weights go elsewhere)."""
+        folder.mkdir(parents=True, exist_ok=True)
+        self.model.config.save_pretrained(str(folder))
+        self.tokenizer.save_pretrained(str(folder))
+
+    @classmethod
+    def from_spec(cls, folder: Path, config: DescriberConfig) -> Describer:
+        """An untrained describer shaped as the one saved by ``save_spec`` (load weights next)."""
+        if not (folder / "config.json").is_file():
+            raise FileNotFoundError(f"{folder}: no describer spec (config.json); train it first")
+        t5 = T5Config.from_pretrained(str(folder), local_files_only=True)
+        tokenizer = AutoTokenizer.from_pretrained(str(folder), local_files_only=True)
+        return cls(
+            T5ForConditionalGeneration(t5),
+            tokenizer,
+            config.max_input_tokens,
+            config.max_new_tokens,
+        )
+
+    # ---- text <-> ids -------------------------------------------------------------------
+
+    def input_ids(self, goal: str, previous: Sequence[str]) -> list[int]:
+        """Token ids of the input; the oldest instructions are dropped until it fits."""
+        previous = list(previous)
+        while True:
+            ids = self.tokenizer(describer_input(goal, previous))["input_ids"]
+            if len(ids) <= self.max_input_tokens or not previous:
+                return (
+                    ids[: self.max_input_tokens - 1] + ids[-1:]
+                    if len(ids) > self.max_input_tokens
+                    else ids
+                )
+            previous = previous[1:]
+
+    def target_ids(self, instruction: str | None) -> list[int]:
+        """Token ids of the target: the instruction, or the end-of-plan token (None)."""
+        if instruction is None:
+            return [self.end_id, self.eos_id]
+        ids = self.tokenizer(instruction)["input_ids"]
+        return ids[: self.max_new_tokens - 1] + ids[-1:] if len(ids) > self.max_new_tokens else ids
+
+    # ---- training -----------------------------------------------------------------------
+
+    def forward(self, input_ids: Tensor, attention_mask: Tensor, labels: Tensor) -> Tensor:
+        """Teacher-forced next-token logits of the target."""
+        # input_ids, attention_mask: [B, L]; labels: [B, M] (IGNORE on padding) -> [B, M, V]
+        return self.model(input_ids=input_ids, attention_mask=attention_mask, labels=labels).logits
+
+    def loss(self, logits: Tensor, labels: Tensor) -> LossOutput:
+        """Token cross-entropy summed over target tokens (unit: a target token)."""
+        # logits: [B, M, V]; labels: [B, M]
+        losses = F.cross_entropy(
+            logits.transpose(1, 2), labels, ignore_index=IGNORE, reduction="none"
+        )
+        real = labels != IGNORE
+        right = (logits.argmax(-1) == labels) & real
+        whole = (right | ~real).all(-1)
+        return LossOutput(
+            total=losses.sum(),
+            count=real.sum(),
+            metrics={
+                "token_accuracy": right.sum(),
+                "sequence_accuracy": (whole.sum(), float(len(whole))),
+            },
+        )
+
+    def collate_texts(
+        self, inputs: Sequence[Sequence[int]], targets: Sequence[Sequence[int]] | None = None
+    ) -> dict[str, Tensor]:
+        """Padded input ids and mask, and labels (IGNORE on padding) when targets are given."""
+        batch = {
+            "input_ids": pad_sequences([torch.as_tensor(r) for r in inputs], self.pad_id),
+            "attention_mask": padding_mask([len(r) for r in inputs]),
+        }
+        if targets is not None:
+            batch["labels"] = pad_sequences([torch.as_tensor(r) for r in targets], IGNORE)
+        return batch
+
+    # ---- planning -----------------------------------------------------------------------
+
+    @torch.no_grad()
+    def next_instructions(
+        self, goals: Sequence[str], previous: Sequence[Sequence[str]], sample: bool = False
+    ) -> list[str | None]:
+        """The next instruction of each episode (greedy unless ``sample``); None = end of plan."""
+        if not goals:
+            return []
+        device = next(self.model.parameters()).device
+        batch = self.collate_texts(
+            [self.input_ids(g, p) for g, p in zip(goals, previous, strict=True)]
+        )
+        generation = GenerationConfig(
+            max_new_tokens=self.max_new_tokens,
+            do_sample=sample,
+            num_beams=1,
+            decoder_start_token_id=self.model.config.decoder_start_token_id,
+            eos_token_id=[self.eos_id, self.end_id],
+            pad_token_id=self.pad_id,
+        )
+        out = self.model.generate(
+            input_ids=batch["input_ids"].to(device),
+            attention_mask=batch["attention_mask"].to(device),
+            generation_config=generation,
+        )
+        return [self._text(row[1:].tolist()) for row in out]
+
+    def _text(self, ids: list[int]) -> str | None:
+        if ids and ids[0] == self.end_id:
+            return None
+        stop = [i for i, token in enumerate(ids) if token in (self.eos_id, self.end_id)]
+        kept = ids[: stop[0]] if stop else ids
+        return self.tokenizer.decode(kept, skip_special_tokens=True).strip()

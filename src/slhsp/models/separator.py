@@ -1,0 +1,102 @@
+"""The separator pi_se(y_t | s_1:t, a_1:t, I): does step t end a subtask?
+
+The multimodal encoder reads the goal I and the step tokens (observation o_t + action a_t);
+steps attend causally (step t sees the goal and steps <= t), so the same network segments a
+stored trajectory in one pass and runs online one step at a time with cached keys and values.
+A linear head gives one end-of-subtask logit per step. End points are rare (about one step in
+eight), so the binary cross-entropy is weighted by the inverse class frequency of the training
+labels (``class_weights``, stored with the weights).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+
+from slhsp.config import ModelConfig
+from slhsp.envs.base import ActionSpace, ObservationSpec
+from slhsp.models.blocks import KVCache, causal_mask
+from slhsp.models.language import MultimodalEncoder
+from slhsp.models.observation import StepEmbedding
+from slhsp.training.trainer import LossOutput
+
+
+class Separator(nn.Module):
+    """End-of-subtask logits from the goal, observations and actions (causal over steps)."""
+
+    def __init__(
+        self, spec: ObservationSpec, space: ActionSpace, vocab_size: int, config: ModelConfig
+    ) -> None:
+        super().__init__()
+        self.steps = StepEmbedding(spec, space, config.d_model)
+        self.encoder = MultimodalEncoder(vocab_size, config, use_language=True)
+        self.head = nn.Linear(config.d_model, 1)
+        self.register_buffer("class_weights", torch.ones(2))  # [weight of y=0, weight of y=1]
+
+    def forward(
+        self,
+        observations: Tensor,
+        actions: Tensor,
+        arguments: Tensor,
+        step_valid: Tensor,
+        goal: Tensor,
+        goal_mask: Tensor,
+    ) -> Tensor:
+        """End-of-subtask logits of every step."""
+        # observations: [B, T, *obs]; actions, arguments, step_valid: [B, T]; goal: [B, L]
+        # -> logits: [B, T]
+        steps = self.steps(observations, actions, arguments)  # [B, T, D]
+        positions = torch.arange(steps.shape[1], device=steps.device).expand(steps.shape[:2])
+        mask = causal_mask(steps.shape[1], steps.device) & step_valid[:, None, :]  # [B, T, T]
+        features = self.encoder(steps, positions, mask, goal, goal_mask)
+        return self.head(features).squeeze(-1)
+
+    def loss(self, logits: Tensor, labels: Tensor, step_valid: Tensor) -> LossOutput:
+        """Class-weighted binary cross-entropy summed over real steps (unit: a step)."""
+        # logits, labels, step_valid: [B, T]
+        targets = labels.to(logits.dtype)
+        weights = self.class_weights[labels.long()] * step_valid
+        losses = F.binary_cross_entropy_with_logits(logits, targets, reduction="none")
+        predicted = logits > 0
+        positive = (labels > 0) & step_valid
+        return LossOutput(
+            total=(losses * weights).sum(),
+            count=step_valid.sum(),
+            metrics={
+                "accuracy": ((predicted == (labels > 0)) & step_valid).sum(),
+                "recall": ((predicted & positive).sum(), positive.sum()),
+                "precision": ((predicted & positive).sum(), (predicted & step_valid).sum()),
+            },
+        )
+
+    def start(self, goal: Tensor, goal_mask: Tensor) -> list[KVCache]:
+        """Caches for online use, holding the encoded goal [B, L]."""
+        return self.encoder.start(goal, goal_mask)
+
+    def step(
+        self,
+        observation: Tensor,
+        action: Tensor,
+        argument: Tensor,
+        position: Tensor,
+        caches: list[KVCache],
+    ) -> Tensor:
+        """End-of-subtask logit [B] of the step just taken (observation o_t, action a_t)."""
+        # observation: [B, *obs]; action, argument, position: [B] -> [B]
+        step = self.steps(observation[:, None], action[:, None], argument[:, None])[:, 0]
+        return self.head(self.encoder.step(step, position, caches)).squeeze(-1)
+
+
+def inverse_frequency_weights(labels: Iterable[np.ndarray]) -> Tensor:
+    """Weights [w0, w1] with w_c = N / (2 N_c) from every training label (balanced classes)."""
+    counts = np.zeros(2, dtype=np.float64)
+    for row in labels:
+        row = np.asarray(row)
+        counts += [np.sum(row == 0), np.sum(row > 0)]
+    if counts.min() == 0:
+        return torch.ones(2)
+    return torch.as_tensor(counts.sum() / (2.0 * counts), dtype=torch.float32)

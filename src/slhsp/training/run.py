@@ -1,0 +1,200 @@
+"""The run folder: where each file of a run lives, how to write it and how to load the networks.
+
+```
+RUN/
+  config.yaml        resolved configuration
+  split.json         the sparse split: seg and ann trajectory ids, counts
+  tokenizer.json     the text tokenizer (train text only)
+  spaces.json        observation spec and action space the networks were built for
+  separator/ skills/ prior/ describer/   one folder per trained stage (weights, logs)
+  describer_spec/    T5 configuration and tokenizer of the describer
+  segments.json      the separator's boundaries of the unannotated set (segment stage)
+  metrics.json       each stage's validation figures
+```
+
+``load_models(run_dir)`` rebuilds every trained network of a run (used by the agent and by
+evaluation); ``build_*`` make untrained ones from a configuration.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import torch
+from transformers import PreTrainedTokenizerBase
+
+from slhsp.config import Config, read_run_config
+from slhsp.data.text import load_tokenizer
+from slhsp.envs.base import ActionSpace, ObservationSpec
+from slhsp.models.describer import Describer
+from slhsp.models.prior import SkillPrior
+from slhsp.models.separator import Separator
+from slhsp.models.skills import SkillModel
+from slhsp.training import checkpoint as files
+from slhsp.training.trainer import WEIGHTS, load_weights, stage_dir, stage_done
+
+CONFIG = "config.yaml"
+SPLIT = "split.json"
+TOKENIZER = "tokenizer.json"
+SPACES = "spaces.json"
+SEGMENTS = "segments.json"
+METRICS = "metrics.json"
+DESCRIBER_SPEC = "describer_spec"
+NETWORK_STAGES = ("separator", "skills", "prior", "describer")
+
+
+class RunError(RuntimeError):
+    """A run folder lacks what a stage or the agent needs."""
+
+
+@dataclass(frozen=True)
+class Spaces:
+    """The observation spec and action space of a run's environment."""
+
+    observation: ObservationSpec
+    action: ActionSpace
+
+    def to_json(self) -> dict[str, Any]:
+        """A JSON-ready record."""
+        spec, space = self.observation, self.action
+        return {
+            "observation": {
+                "kind": spec.kind,
+                "shape": list(spec.shape),
+                "dtype": spec.dtype,
+                "vocab_sizes": list(spec.vocab_sizes),
+            },
+            "action": {
+                "actions": list(space.actions),
+                "arguments": list(space.arguments),
+                "interactions": sorted(space.interactions),
+            },
+        }
+
+    @classmethod
+    def from_json(cls, record: dict[str, Any]) -> Spaces:
+        """Inverse of ``to_json``."""
+        obs, act = record["observation"], record["action"]
+        return cls(
+            ObservationSpec(
+                obs["kind"], tuple(obs["shape"]), obs["dtype"], tuple(obs["vocab_sizes"])
+            ),
+            ActionSpace(
+                tuple(act["actions"]), tuple(act["arguments"]), frozenset(act["interactions"])
+            ),
+        )
+
+
+def environment_spaces(env: str) -> Spaces:
+    """The spaces an environment package declares (``OBSERVATION_SPEC``, ``ACTION_SPACE``)."""
+    try:
+        module = importlib.import_module(f"slhsp.envs.{env}")
+        return Spaces(module.OBSERVATION_SPEC, module.ACTION_SPACE)
+    except (ImportError, AttributeError) as error:
+        raise RunError(
+            f"environment {env!r}: slhsp.envs.{env} must export OBSERVATION_SPEC and "
+            f"ACTION_SPACE ({error})"
+        ) from error
+
+
+def write_json(path: Path, value: Any) -> None:
+    """Write JSON atomically."""
+    files.write_json(path, value)
+
+
+def read_json(path: Path) -> Any:
+    """Read a JSON file of the run (clear error when it is missing)."""
+    if not path.is_file():
+        raise RunError(f"{path}: missing; run the stage that writes it first")
+    return files.read_json(path)
+
+
+def update_metrics(run_dir: Path, stage: str, figures: dict[str, Any]) -> dict[str, Any]:
+    """Replace one stage's entry of ``metrics.json`` (atomically) and return the whole file."""
+    path = Path(run_dir) / METRICS
+    metrics = files.read_json(path) if path.is_file() else {}
+    metrics[stage] = figures
+    write_json(path, metrics)
+    return metrics
+
+
+def build_separator(config: Config, spaces: Spaces, vocab_size: int) -> Separator:
+    """An untrained separator."""
+    return Separator(spaces.observation, spaces.action, vocab_size, config.model)
+
+
+def build_skills(config: Config, spaces: Spaces, vocab_size: int) -> SkillModel:
+    """An untrained skill VAE."""
+    return SkillModel(
+        spaces.observation, spaces.action, vocab_size, config.model, config.skills.encoder_goal
+    )
+
+
+def build_prior(config: Config, vocab_size: int) -> SkillPrior:
+    """An untrained skill prior."""
+    return SkillPrior(vocab_size, config.model)
+
+
+def require_stage(run_dir: Path, stage: str, needed_by: str) -> Path:
+    """The weights of a finished stage, or a RunError saying which stage to run first."""
+    if not stage_done(run_dir, stage):
+        raise RunError(
+            f"{run_dir}: {needed_by} needs the {stage!r} stage, which has not finished there; "
+            f"run `slhsp train ... --out {run_dir} --stage {stage}` first"
+        )
+    return stage_dir(run_dir, stage) / WEIGHTS
+
+
+@dataclass
+class RunModels:
+    """Every network of a run, loaded and in eval mode (None for a stage not trained)."""
+
+    config: Config
+    spaces: Spaces
+    tokenizer: PreTrainedTokenizerBase
+    separator: Separator | None
+    skills: SkillModel | None
+    prior: SkillPrior | None
+    describer: Describer | None
+
+
+def load_models(
+    run_dir: str | Path,
+    device: str | torch.device = "cpu",
+    stages: tuple[str, ...] = NETWORK_STAGES,
+) -> RunModels:
+    """Load the trained networks of ``stages`` from a run folder (the others must be absent)."""
+    run_dir = Path(run_dir)
+    if not (run_dir / CONFIG).is_file():
+        raise RunError(f"{run_dir}: not a run folder (no {CONFIG})")
+    config = read_run_config(run_dir / CONFIG)
+    spaces = Spaces.from_json(read_json(run_dir / SPACES))
+    tokenizer = load_tokenizer(run_dir / TOKENIZER)
+    vocab = len(tokenizer)
+    builders = {
+        "separator": lambda: build_separator(config, spaces, vocab),
+        "skills": lambda: build_skills(config, spaces, vocab),
+        "prior": lambda: build_prior(config, vocab),
+        "describer": lambda: Describer.from_spec(run_dir / DESCRIBER_SPEC, config.describer),
+    }
+    loaded: dict[str, Any] = dict.fromkeys(NETWORK_STAGES)
+    for stage in stages:
+        weights = require_stage(run_dir, stage, "loading the run")
+        model = builders[stage]()
+        load_weights(model, weights)
+        loaded[stage] = model.to(device).eval()
+    return RunModels(config, spaces, tokenizer, **loaded)
+
+
+def split_record(split: Any, summary: dict[str, Any]) -> dict[str, Any]:
+    """The JSON record of a sparse split (sorted ids, so the file is stable)."""
+    return {"summary": summary, "seg": sorted(split.seg), "ann": sorted(split.ann)}
+
+
+def dump(value: Any) -> str:
+    """Compact JSON text (used for comparing records)."""
+    return json.dumps(value, sort_keys=True)

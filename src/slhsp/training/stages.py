@@ -1,0 +1,620 @@
+"""The training stages of SLHSP, each runnable alone on a run folder (``training/run.py``).
+
+``prepare_run`` loads the train episodes, applies the sparse split (written to ``split.json``)
+and trains the tokenizer on train text only: the goals of every train episode and the
+instructions (human and plan form) of the annotated subset. Then, in order:
+
+1. ``separator``: pi_se on the seg subset (boundaries, no instructions), class-weighted BCE.
+2. ``segment``: the separator segments the unannotated set D (every train trajectory, goal
+   and steps only; the last step always ends a subtask) -> ``segments.json``, with boundary
+   scores against the ground truth the store still holds.
+3. ``skills``: skill encoder + decoder on those segments (Algorithm 1, Eq. 5).
+4. ``prior``: skill prior on the ann subset with q frozen (Algorithm 2, Eq. 6); q's posterior
+   of every annotated segment is computed once, so only the prior runs while it trains.
+5. ``describer``: T5 on the ann subset (goal + previous plan texts -> next plan text or
+   end of plan).
+
+A stage that needs an earlier one loads it from the run folder (a clear error names the stage
+to run first); a finished stage (weights and its entry in ``metrics.json``) is skipped.
+ALFRED stores hold about three annotations per trajectory: the skill VAE learns from each
+trajectory once (``skills.one_per_trajectory``; q does not read the goal by default, so the
+copies carry no extra information), while the prior and the describer use every annotation
+(each has its own instruction text).
+
+Under torchrun every rank runs the stages (the trainer splits each batch); rank 0 alone writes
+the run files and computes validation figures, the others wait for it.
+"""
+
+from __future__ import annotations
+
+import resource
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from transformers import PreTrainedTokenizerBase
+
+from slhsp.config import Config, read_run_config, save_config
+from slhsp.data.episode import Episode
+from slhsp.data.sparse import SparseSplit, sparse_split
+from slhsp.data.store import load_episodes
+from slhsp.data.text import encode_texts, load_tokenizer, save_tokenizer, train_tokenizer
+from slhsp.models.describer import Describer
+from slhsp.models.separator import Separator, inverse_frequency_weights
+from slhsp.training import distributed
+from slhsp.training.examples import (
+    DescriberExample,
+    PriorExample,
+    SeparatorExample,
+    SkillExample,
+    check_observations,
+    collate_prior,
+    collate_separator,
+    collate_skills,
+    ends_of,
+    step_units,
+    steps_of,
+)
+from slhsp.training.run import (
+    CONFIG,
+    DESCRIBER_SPEC,
+    METRICS,
+    SEGMENTS,
+    SPACES,
+    SPLIT,
+    TOKENIZER,
+    RunError,
+    Spaces,
+    build_prior,
+    build_separator,
+    build_skills,
+    environment_spaces,
+    read_json,
+    require_stage,
+    update_metrics,
+    write_json,
+)
+from slhsp.training.segment import boundary_scores, predict_ends
+from slhsp.training.trainer import fit, load_weights, stage_done
+from slhsp.training.validation import (
+    decoder_figures,
+    describer_figures,
+    posterior_parameters,
+    prior_kl,
+    prior_means,
+    separator_figures,
+)
+
+STAGES = ("separator", "segment", "skills", "prior", "describer")
+EVAL_BATCH = 32
+# settings whose change does not alter what a run trains (a run may be resumed with others)
+_FREE_KEYS = ("trainer.", "agent.", "data.valid", "data.max_valid_episodes")
+
+Log = Callable[[str], None]
+
+
+def _stderr(message: str) -> None:
+    print(message, file=sys.stderr, flush=True)
+
+
+@dataclass
+class Run:
+    """A run folder with its data: configuration, spaces, train episodes, split, tokenizer."""
+
+    config: Config
+    folder: Path
+    spaces: Spaces
+    train: list[Episode]
+    split: SparseSplit
+    tokenizer: PreTrainedTokenizerBase
+    ctx: distributed.Distributed
+    valid_sources: dict[str, str | list[Episode]]
+    log: Log = _stderr
+    _valid: dict[str, list[Episode]] | None = None
+    _text_ids: dict[str, tuple[int, ...]] = field(default_factory=dict)
+
+    @property
+    def device(self) -> torch.device:
+        """Where the networks run."""
+        return self.ctx.device
+
+    @property
+    def vocab_size(self) -> int:
+        """Size of the run's tokenizer."""
+        return len(self.tokenizer)
+
+    def text_ids(self, text: str) -> tuple[int, ...]:
+        """Token ids of a goal or instruction (cached)."""
+        ids = self._text_ids.get(text)
+        if ids is None:
+            limit = self.config.model.max_text_tokens
+            ids = self._text_ids[text] = tuple(encode_texts(self.tokenizer, [text], limit)[0])
+        return ids
+
+    def valid(self) -> dict[str, list[Episode]]:
+        """The validation splits (loaded on first use, cut to ``data.max_valid_episodes``)."""
+        if self._valid is None:
+            limit = self.config.data.max_valid_episodes
+            self._valid = {}
+            for name, source in self.valid_sources.items():
+                episodes = load_episodes(source) if isinstance(source, str | Path) else source
+                episodes = [e for e in episodes if e.is_annotated][:limit]
+                check_observations(episodes, self.spaces.observation, f"data.valid.{name}")
+                self._valid[name] = episodes
+        return self._valid
+
+
+def prepare_run(
+    config: Config,
+    folder: str | Path,
+    train: Sequence[Episode] | None = None,
+    valid: dict[str, str | list[Episode]] | None = None,
+    spaces: Spaces | None = None,
+    log: Log = _stderr,
+) -> Run:
+    """Load data, write (or check) config, spaces, split and tokenizer of a run folder.
+
+    ``train``/``valid``/``spaces`` replace ``data.train``, ``data.valid`` and the environment's
+    own spaces (tests and benchmarks pass episodes directly).
+    """
+    folder = Path(folder)
+    ctx = distributed.setup(config.trainer.device)
+    if ctx.is_main:
+        folder.mkdir(parents=True, exist_ok=True)
+        _check_config(config, folder)
+    if train is None:
+        if not config.data.train:
+            raise RunError("data.train is empty: give the train episode store (data.train=PATH)")
+        log(f"loading {config.data.train}")
+        train = load_episodes(config.data.train)
+    train = list(train)[: config.data.max_episodes]
+    if not train:
+        raise RunError("no train episodes")
+    spaces = spaces or environment_spaces(config.data.env)
+    check_observations(train, spaces.observation, "data.train")
+    seed = config.data.split_seed if config.data.split_seed is not None else config.seed
+    split = sparse_split(train, config.data.seg_percent, config.data.ann_percent, seed)
+    if ctx.is_main:
+        save_config(config, folder / CONFIG)
+        _write_or_check(folder / SPACES, spaces.to_json())
+        record = {
+            "summary": split.summary(train),
+            "seg": sorted(split.seg),
+            "ann": sorted(split.ann),
+        }
+        _write_or_check(folder / SPLIT, record)
+        if not (folder / TOKENIZER).is_file():
+            texts = [e.goal for e in train]
+            for episode in split.annotated(train):
+                for subtask in episode.subtasks:
+                    texts += [subtask.instruction or "", subtask.plan_text or ""]
+            save_tokenizer(train_tokenizer(texts, config.model.vocab_size), folder / TOKENIZER)
+    distributed.barrier(ctx)
+    tokenizer = load_tokenizer(folder / TOKENIZER)
+    sources = valid if valid is not None else dict(config.data.valid)
+    return Run(config, folder, spaces, train, split, tokenizer, ctx, sources, log)
+
+
+def _check_config(config: Config, folder: Path) -> None:
+    path = folder / CONFIG
+    if not path.is_file():
+        return
+    stored = _flatten(read_run_config(path).model_dump(mode="json"))
+    wanted = _flatten(config.model_dump(mode="json"))
+    changed = [
+        f"{key}: {stored.get(key)!r} -> {value!r}"
+        for key, value in wanted.items()
+        if not key.startswith(_FREE_KEYS) and stored.get(key) != value
+    ]
+    if changed:
+        raise RunError(
+            f"{path}: this run folder was made with another configuration ({'; '.join(changed)}); "
+            "use a new --out folder or the same settings"
+        )
+
+
+def _flatten(values: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    flat: dict[str, Any] = {}
+    for key, value in values.items():
+        if isinstance(value, dict):
+            flat.update(_flatten(value, f"{prefix}{key}."))
+        else:
+            flat[f"{prefix}{key}"] = value
+    return flat
+
+
+def _write_or_check(path: Path, record: Any) -> None:
+    if path.is_file():
+        if read_json(path) != record:
+            raise RunError(f"{path}: differs from what this configuration and data give")
+        return
+    write_json(path, record)
+
+
+def run_stages(
+    config: Config,
+    folder: str | Path,
+    stages: Sequence[str] = STAGES,
+    train: Sequence[Episode] | None = None,
+    valid: dict[str, str | list[Episode]] | None = None,
+    spaces: Spaces | None = None,
+    log: Log = _stderr,
+) -> dict[str, Any]:
+    """Prepare the run and run ``stages`` in pipeline order; returns ``metrics.json``."""
+    unknown = [s for s in stages if s not in STAGES]
+    if unknown:
+        raise ValueError(f"unknown stage(s) {unknown}; stages: {', '.join(STAGES)}")
+    started = time.perf_counter()
+    run = prepare_run(config, folder, train, valid, spaces, log)
+    try:
+        for stage in STAGES:
+            if stage in stages:
+                STAGE_FUNCTIONS[stage](run)
+    finally:
+        distributed.teardown(run.ctx)
+    names = ", ".join(s for s in STAGES if s in stages)
+    log(f"stages {names} done in {time.perf_counter() - started:.0f} s")
+    path = run.folder / METRICS
+    return read_json(path) if path.is_file() else {}
+
+
+# ---- helpers ---------------------------------------------------------------------------------
+
+
+def _finished(run: Run, stage: str, trained: bool = True) -> bool:
+    path = run.folder / METRICS
+    if not path.is_file() or (trained and not stage_done(run.folder, stage)):
+        return False
+    return stage in read_json(path)
+
+
+def _record(run: Run, stage: str, started: float, figures: dict[str, Any]) -> None:
+    """Add time and peak memory, write the stage's figures (rank 0) and wait for it."""
+    if run.ctx.is_main:
+        figures["time_s"] = round(time.perf_counter() - started, 1)
+        figures["peak_rss_mb"] = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
+        update_metrics(run.folder, stage, figures)
+        run.log(f"{stage}: {_brief(figures)}")
+    distributed.barrier(run.ctx)
+
+
+def _brief(figures: dict[str, Any], depth: int = 0) -> str:
+    parts = []
+    for key, value in figures.items():
+        if isinstance(value, dict):
+            parts.append(f"{key}: {{{_brief(value, depth + 1)}}}")
+        elif isinstance(value, float) and "/" not in key:
+            parts.append(f"{key} {value:.4g}")
+    return ", ".join(parts)
+
+
+def one_per_trajectory(episodes: Sequence[Episode]) -> list[Episode]:
+    """The first episode of each trajectory, in order."""
+    seen: set[str] = set()
+    kept = []
+    for episode in episodes:
+        if episode.trajectory_id not in seen:
+            seen.add(episode.trajectory_id)
+            kept.append(episode)
+    return kept
+
+
+def _load(run: Run, stage: str, model: torch.nn.Module, needed_by: str) -> torch.nn.Module:
+    load_weights(model, require_stage(run.folder, stage, needed_by))
+    return model.to(run.device).eval()
+
+
+def _per_split(run: Run, figures_of: Callable[[list[Episode]], dict[str, Any]]) -> dict[str, Any]:
+    if not run.ctx.is_main:
+        return {}
+    return {name: figures_of(episodes) for name, episodes in run.valid().items() if episodes}
+
+
+# ---- 1. separator ----------------------------------------------------------------------------
+
+
+def separator_stage(run: Run) -> None:
+    """Train pi_se on the seg subset and score its boundaries on the validation splits."""
+    if _finished(run, "separator"):
+        return
+    started = time.perf_counter()
+    cfg = run.config
+    episodes = run.split.segmented(run.train)
+    if not episodes:
+        raise RunError("the seg subset is empty: raise data.seg_percent")
+    if cfg.separator.one_per_trajectory:
+        episodes = one_per_trajectory(episodes)
+    examples = [
+        SeparatorExample(**steps_of(e), goal=run.text_ids(e.goal), labels=e.boundaries())
+        for e in episodes
+    ]
+    model = build_separator(cfg, run.spaces, run.vocab_size)
+    model.class_weights.copy_(inverse_frequency_weights(e.labels for e in examples))
+    fit(
+        "separator", model, _separator_loss, examples, collate_separator, cfg.separator,
+        cfg.trainer, run.folder, cfg.seed, lengths=[len(e) for e in examples],
+        count_units=step_units,
+    )  # fmt: skip
+    model.to(run.device).eval()
+    threshold = cfg.separator.threshold
+    figures = _per_split(
+        run,
+        lambda eps: separator_figures(model, eps, run.text_ids, threshold, EVAL_BATCH, run.device),
+    )
+    figures["train_episodes"] = len(examples)
+    figures["class_weights"] = [round(float(w), 4) for w in model.class_weights]
+    _record(run, "separator", started, figures)
+
+
+def _separator_loss(model: Separator, batch: dict[str, torch.Tensor]) -> Any:
+    logits = model(
+        batch["observations"], batch["actions"], batch["arguments"], batch["step_valid"],
+        batch["goal"], batch["goal_mask"],
+    )  # fmt: skip
+    return model.loss(logits, batch["labels"], batch["step_valid"])
+
+
+# ---- 2. segment ------------------------------------------------------------------------------
+
+
+def unannotated_set(run: Run) -> list[Episode]:
+    """D: every train episode with goal and steps only (one per trajectory by default)."""
+    episodes = run.split.unannotated(run.train)
+    return one_per_trajectory(episodes) if run.config.skills.one_per_trajectory else episodes
+
+
+def segment_stage(run: Run) -> None:
+    """Segment D with the separator; write ``segments.json`` and boundary scores."""
+    if _finished(run, "segment", trained=False) and (run.folder / SEGMENTS).is_file():
+        return
+    started = time.perf_counter()
+    cfg = run.config
+    if run.ctx.is_main:
+        separator = _load(
+            run, "separator", build_separator(cfg, run.spaces, run.vocab_size), "segmenting D"
+        )
+        episodes = unannotated_set(run)
+        examples = [SeparatorExample(**steps_of(e), goal=run.text_ids(e.goal)) for e in episodes]
+        progress = "segment" if cfg.trainer.progress else None
+        ends = predict_ends(
+            separator, examples, cfg.separator.threshold, EVAL_BATCH, run.device, progress
+        )
+        write_json(
+            run.folder / SEGMENTS,
+            {
+                "threshold": cfg.separator.threshold,
+                "ends": {e.episode_id: list(p) for e, p in zip(episodes, ends, strict=True)},
+            },
+        )
+        truth = {e.episode_id: ends_of(e) for e in run.train}
+        seg = run.split.seg
+        unseen = [i for i, e in enumerate(episodes) if e.trajectory_id not in seg]
+        figures: dict[str, Any] = {
+            "episodes": len(episodes),
+            "segments": int(sum(len(p) for p in ends)),
+            "true_segments": int(sum(len(truth[e.episode_id]) for e in episodes)),
+            "all": boundary_scores(ends, [truth[e.episode_id] for e in episodes]),
+            "outside_seg": boundary_scores(
+                [ends[i] for i in unseen], [truth[episodes[i].episode_id] for i in unseen]
+            ),
+            "outside_seg_tol1": boundary_scores(
+                [ends[i] for i in unseen], [truth[episodes[i].episode_id] for i in unseen], 1
+            ),
+        }
+    else:
+        figures = {}
+    _record(run, "segment", started, figures)
+
+
+def predicted_segments(run: Run) -> list[SkillExample]:
+    """Skill examples of D with the separator's boundaries (from ``segments.json``)."""
+    path = run.folder / SEGMENTS
+    if not path.is_file():
+        raise RunError(
+            f"{path}: missing; the skills stage needs the segment stage "
+            f"(`slhsp train ... --out {run.folder} --stage segment`)"
+        )
+    ends = read_json(path)["ends"]
+    use_goal = run.config.skills.encoder_goal
+    examples = []
+    for episode in unannotated_set(run):
+        if episode.episode_id not in ends:
+            raise RunError(f"{path}: no boundaries for episode {episode.episode_id!r}")
+        goal = run.text_ids(episode.goal) if use_goal else ()
+        examples.append(
+            SkillExample(**steps_of(episode), ends=tuple(ends[episode.episode_id]), goal=goal)
+        )
+    return examples
+
+
+# ---- 3. skills -------------------------------------------------------------------------------
+
+
+def skills_stage(run: Run) -> None:
+    """Learn the skill VAE on D's predicted segments (Algorithm 1)."""
+    if _finished(run, "skills"):
+        return
+    started = time.perf_counter()
+    cfg = run.config
+    examples = predicted_segments(run)
+    model = build_skills(cfg, run.spaces, run.vocab_size)
+    beta, estimator = cfg.skills.beta, cfg.skills.kl_estimator
+    fit(
+        "skills", model, lambda m, b: m.loss(b, beta, estimator), examples, collate_skills,
+        cfg.skills, cfg.trainer, run.folder, cfg.seed, lengths=[len(e) for e in examples],
+        count_units=step_units,
+    )  # fmt: skip
+    model.to(run.device).eval()
+    figures = _per_split(run, lambda eps: {"z_from_q": _decoder(run, model, eps, None)})
+    figures["train_trajectories"] = len(examples)
+    figures["train_segments"] = int(sum(len(e.ends) for e in examples))
+    _record(run, "skills", started, figures)
+
+
+def _decoder(run: Run, skills: Any, episodes: list[Episode], means: Any) -> dict[str, float]:
+    if run.config.skills.encoder_goal and means is None:
+        means = _posterior_means(run, skills, episodes)
+    return decoder_figures(skills, episodes, means, EVAL_BATCH, run.device)
+
+
+def _posterior_means(run: Run, skills: Any, episodes: Sequence[Episode]) -> list[np.ndarray]:
+    examples = _gt_segments(run, episodes)
+    return [m for m, _ in posterior_parameters(skills, examples, EVAL_BATCH, run.device)]
+
+
+def _gt_segments(run: Run, episodes: Sequence[Episode]) -> list[SkillExample]:
+    use_goal = run.config.skills.encoder_goal
+    return [
+        SkillExample(**steps_of(e), ends=ends_of(e), goal=run.text_ids(e.goal) if use_goal else ())
+        for e in episodes
+    ]
+
+
+# ---- 4. prior --------------------------------------------------------------------------------
+
+
+def skill_targets(
+    run: Run, skills: Any, episodes: Sequence[Episode]
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """q's (mean, std) [J, Z] of each episode's ground-truth segments (q frozen, eval mode).
+
+    q does not read the goal unless ``skills.encoder_goal``, so it runs once per trajectory.
+    """
+    goal = run.config.skills.encoder_goal
+    unique = list(episodes) if goal else one_per_trajectory(episodes)
+    computed = posterior_parameters(skills, _gt_segments(run, unique), EVAL_BATCH, run.device)
+    by_key = {_target_key(run, e): p for e, p in zip(unique, computed, strict=True)}
+    return [by_key[_target_key(run, e)] for e in episodes]
+
+
+def _target_key(run: Run, episode: Episode) -> str:
+    return episode.episode_id if run.config.skills.encoder_goal else episode.trajectory_id
+
+
+def prior_stage(run: Run) -> None:
+    """Adapt the skill prior to the frozen posterior on the ann subset (Algorithm 2)."""
+    if _finished(run, "prior"):
+        return
+    started = time.perf_counter()
+    cfg = run.config
+    skills = _load(run, "skills", build_skills(cfg, run.spaces, run.vocab_size), "the prior stage")
+    annotated = run.split.annotated(run.train)
+    if not annotated:
+        raise RunError("the ann subset is empty: raise data.ann_percent")
+    targets = skill_targets(run, skills, annotated)
+    examples = [
+        PriorExample(run.text_ids(s.plan_text or ""), mean[j], std[j])
+        for episode, (mean, std) in zip(annotated, targets, strict=True)
+        for j, s in enumerate(episode.subtasks)
+    ]
+    prior = build_prior(cfg, run.vocab_size)
+    fit(
+        "prior", prior, _prior_loss, examples, collate_prior, cfg.prior, cfg.trainer,
+        run.folder, cfg.seed, lengths=[len(e) for e in examples],
+    )  # fmt: skip
+    prior.to(run.device).eval()
+
+    def figures_of(episodes: list[Episode]) -> dict[str, Any]:
+        posteriors = skill_targets(run, skills, episodes)
+        flat = [(m[j], s[j]) for m, s in posteriors for j in range(len(m))]
+        out: dict[str, Any] = {}
+        for name, text_of in (("plan", _plan_text), ("human", _human_text)):
+            texts = [run.text_ids(text_of(s)) for e in episodes for s in e.subtasks]
+            means = prior_means(prior, texts, EVAL_BATCH, run.device)
+            out[f"kl_{name}"] = prior_kl(prior, texts, flat, EVAL_BATCH, run.device)
+            out[f"z_from_prior_{name}"] = _decoder(run, skills, episodes, _regroup(means, episodes))
+        out["z_from_q"] = _decoder(run, skills, episodes, [m for m, _ in posteriors])
+        return out
+
+    figures = _per_split(run, figures_of)
+    figures["train_skills"] = len(examples)
+    _record(run, "prior", started, figures)
+
+
+def _plan_text(subtask: Any) -> str:
+    return subtask.plan_text or ""
+
+
+def _human_text(subtask: Any) -> str:
+    return subtask.instruction or subtask.plan_text or ""
+
+
+def _regroup(flat: Sequence[np.ndarray], episodes: Sequence[Episode]) -> list[np.ndarray]:
+    grouped, offset = [], 0
+    for episode in episodes:
+        count = len(episode.subtasks)
+        grouped.append(np.stack(flat[offset : offset + count]))
+        offset += count
+    return grouped
+
+
+def _prior_loss(model: Any, batch: dict[str, torch.Tensor]) -> Any:
+    return model.loss(model(batch["text"], batch["text_mask"]), batch["mean"], batch["std"])
+
+
+# ---- 5. describer ----------------------------------------------------------------------------
+
+
+def describer_examples(describer: Describer, episodes: Sequence[Episode]) -> list[DescriberExample]:
+    """(goal + previous plan texts) -> next plan text, and -> end of plan after the last."""
+    examples = []
+    for episode in episodes:
+        plans = [s.plan_text or "" for s in episode.subtasks]
+        for j in range(len(plans) + 1):
+            target = plans[j] if j < len(plans) else None
+            examples.append(
+                DescriberExample(
+                    tuple(describer.input_ids(episode.goal, plans[:j])),
+                    tuple(describer.target_ids(target)),
+                )
+            )
+    return examples
+
+
+def describer_stage(run: Run) -> None:
+    """Train the describer on the ann subset; exact match of its plans on the validation splits."""
+    if _finished(run, "describer"):
+        return
+    started = time.perf_counter()
+    cfg = run.config
+    annotated = run.split.annotated(run.train)
+    if not annotated:
+        raise RunError("the ann subset is empty: raise data.ann_percent")
+    describer = Describer.build(cfg.describer, run.tokenizer)
+    if run.ctx.is_main:
+        describer.save_spec(run.folder / DESCRIBER_SPEC)
+    examples = describer_examples(describer, annotated)
+
+    def collate(items: list[DescriberExample]) -> dict[str, torch.Tensor]:
+        return describer.collate_texts([e.inputs for e in items], [e.target for e in items])
+
+    fit(
+        "describer", describer, _describer_loss, examples, collate, cfg.describer, cfg.trainer,
+        run.folder, cfg.seed, lengths=[len(e) for e in examples],
+        count_units=lambda b: int((b["labels"] >= 0).sum()),
+    )  # fmt: skip
+    describer.to(run.device).eval()
+    figures = _per_split(
+        run, lambda eps: describer_figures(describer, eps, 64, cfg.agent.max_subtasks)
+    )
+    figures["train_examples"] = len(examples)
+    _record(run, "describer", started, figures)
+
+
+def _describer_loss(model: Describer, batch: dict[str, torch.Tensor]) -> Any:
+    logits = model(batch["input_ids"], batch["attention_mask"], batch["labels"])
+    return model.loss(logits, batch["labels"])
+
+
+STAGE_FUNCTIONS: dict[str, Callable[[Run], None]] = {
+    "separator": separator_stage,
+    "segment": segment_stage,
+    "skills": skills_stage,
+    "prior": prior_stage,
+    "describer": describer_stage,
+}

@@ -1,0 +1,259 @@
+"""The validation figures each training stage writes to ``metrics.json``.
+
+- separator: boundary precision / recall / F1 on the validation episodes, exact and within one
+  step (``training/segment.py``);
+- skill decoder: teacher-forced accuracy on ground-truth segments, each segment decoded with a
+  given z (the posterior mean of q, or the prior mean of the segment's instruction), overall and
+  per subtask kind; "exact" also needs the right object class on interaction steps;
+- skill prior: KL(q || p) of validation segments;
+- describer: exact match of the predicted next instruction (teacher-forced context: the true
+  previous instructions), of the end-of-plan decision, and of whole free-running plans.
+
+Texts are compared after ``normalize_text`` (case and spacing).
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from collections.abc import Callable, Sequence
+
+import numpy as np
+import torch
+from torch.distributions import Normal
+
+from slhsp.data.batching import pad_sequences
+from slhsp.data.episode import Episode
+from slhsp.data.text import normalize_text
+from slhsp.models.blocks import gaussian_kl
+from slhsp.models.describer import Describer
+from slhsp.models.prior import SkillPrior
+from slhsp.models.separator import Separator
+from slhsp.models.skills import SkillModel
+from slhsp.training.examples import (
+    PriorExample,
+    SeparatorExample,
+    SkillExample,
+    collate_prior,
+    collate_skills,
+    ends_of,
+    map_batches,
+    steps_of,
+)
+from slhsp.training.segment import boundary_scores, predict_ends
+
+GoalIds = Callable[[str], tuple[int, ...]]
+
+
+def separator_figures(
+    separator: Separator,
+    episodes: Sequence[Episode],
+    goal_ids: GoalIds,
+    threshold: float,
+    batch_size: int,
+    device: torch.device | str,
+) -> dict[str, float]:
+    """Boundary scores of the separator on segmented episodes (exact and +/-1 step)."""
+    examples = [
+        SeparatorExample(**steps_of(e), goal=goal_ids(e.goal), labels=e.boundaries())
+        for e in episodes
+    ]
+    predicted = predict_ends(separator, examples, threshold, batch_size, device)
+    truth = [ends_of(e) for e in episodes]
+    exact = boundary_scores(predicted, truth)
+    near = boundary_scores(predicted, truth, tolerance=1)
+    figures = {**exact, **{f"{k}_tol1": v for k, v in near.items() if k != "boundaries"}}
+    figures["segments_per_episode"] = float(np.mean([len(p) for p in predicted]))
+    figures["true_segments_per_episode"] = float(np.mean([len(t) for t in truth]))
+    figures["episodes"] = float(len(episodes))
+    return figures
+
+
+def posterior_parameters(
+    skills: SkillModel,
+    examples: Sequence[SkillExample],
+    batch_size: int,
+    device: torch.device | str,
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """q's mean and standard deviation [J, Z] of every segment of every example."""
+    skills.eval()
+
+    def run(batch: dict[str, torch.Tensor]) -> list[tuple[np.ndarray, np.ndarray]]:
+        count = int(batch["num_segments"].max())
+        q = skills.posterior(
+            batch["observations"], batch["actions"], batch["arguments"], batch["segments"],
+            count, batch.get("goal"), batch.get("goal_mask"),
+        )  # fmt: skip
+        mean, std = q.mean.cpu().numpy(), q.stddev.cpu().numpy()
+        sizes = batch["num_segments"].tolist()
+        return [(mean[i, :n], std[i, :n]) for i, n in enumerate(sizes)]
+
+    lengths = [len(e) for e in examples]
+    return map_batches(examples, collate_skills, run, batch_size, device, lengths)
+
+
+def prior_means(
+    prior: SkillPrior,
+    texts: Sequence[tuple[int, ...]],
+    batch_size: int,
+    device: torch.device | str,
+) -> list[np.ndarray]:
+    """The prior's mean [Z] of each tokenized instruction."""
+    prior.eval()
+    z_dim = prior.head.linear.out_features // 2
+    examples = [
+        PriorExample(t, np.zeros(z_dim, np.float32), np.ones(z_dim, np.float32)) for t in texts
+    ]
+
+    def run(batch: dict[str, torch.Tensor]) -> list[np.ndarray]:
+        return list(prior(batch["text"], batch["text_mask"]).mean.cpu().numpy())
+
+    return map_batches(examples, collate_prior, run, batch_size, device, [len(t) for t in texts])
+
+
+def prior_kl(
+    prior: SkillPrior,
+    texts: Sequence[tuple[int, ...]],
+    posteriors: Sequence[tuple[np.ndarray, np.ndarray]],
+    batch_size: int,
+    device: torch.device | str,
+) -> float:
+    """Mean KL(q || p) over segments (texts and posterior parameters aligned)."""
+    prior.eval()
+    examples = [PriorExample(t, m, s) for t, (m, s) in zip(texts, posteriors, strict=True)]
+
+    def run(batch: dict[str, torch.Tensor]) -> list[float]:
+        p = prior(batch["text"], batch["text_mask"])
+        return gaussian_kl(Normal(batch["mean"], batch["std"]), p).cpu().tolist()
+
+    values = map_batches(examples, collate_prior, run, batch_size, device, [len(t) for t in texts])
+    return float(np.mean(values)) if values else float("nan")
+
+
+def decoder_figures(
+    skills: SkillModel,
+    episodes: Sequence[Episode],
+    skill_means: Sequence[np.ndarray] | None,
+    batch_size: int,
+    device: torch.device | str,
+) -> dict[str, float]:
+    """Teacher-forced accuracy on ground-truth segments (z: given means [J, Z], else q's mean)."""
+    skills.eval()
+    examples = [SkillExample(**steps_of(e), ends=ends_of(e)) for e in episodes]
+    paired = [
+        (ex, None if skill_means is None else skill_means[i]) for i, ex in enumerate(examples)
+    ]
+
+    def collate(items: list) -> dict[str, torch.Tensor]:
+        batch = collate_skills([ex for ex, _ in items])
+        if items[0][1] is not None:
+            batch["z"] = pad_sequences([torch.from_numpy(np.asarray(z)) for _, z in items], 0.0)
+        return batch
+
+    def run(batch: dict[str, torch.Tensor]) -> list[tuple[np.ndarray, np.ndarray]]:
+        obs, actions, args = batch["observations"], batch["actions"], batch["arguments"]
+        segments, valid = batch["segments"], batch["step_valid"]
+        z = batch.get("z")
+        if z is None:
+            count = int(batch["num_segments"].max())
+            z = skills.posterior(obs, actions, args, segments, count).mean
+        action_logits, argument_logits = skills.decode(obs, actions, args, valid, z, segments)
+        right = action_logits.argmax(-1) == actions
+        exact = right
+        if argument_logits is not None:
+            exact = right & ((args < 0) | (argument_logits.argmax(-1) == args))
+        lengths = valid.sum(1).tolist()
+        return [
+            (right[i, :n].cpu().numpy(), exact[i, :n].cpu().numpy()) for i, n in enumerate(lengths)
+        ]
+
+    outcomes = map_batches(paired, collate, run, batch_size, device, [len(e) for e in examples])
+    return _accuracy_by_kind(episodes, outcomes)
+
+
+def _accuracy_by_kind(
+    episodes: Sequence[Episode], outcomes: Sequence[tuple[np.ndarray, np.ndarray]]
+) -> dict[str, float]:
+    right_by: dict[str, int] = defaultdict(int)
+    exact_by: dict[str, int] = defaultdict(int)
+    steps_by: dict[str, int] = defaultdict(int)
+    for episode, (right, exact) in zip(episodes, outcomes, strict=True):
+        for subtask in episode.subtasks:
+            span = slice(subtask.start, subtask.end + 1)
+            right_by[subtask.kind] += int(right[span].sum())
+            exact_by[subtask.kind] += int(exact[span].sum())
+            steps_by[subtask.kind] += subtask.length
+    steps = sum(steps_by.values())
+    figures = {
+        "action_accuracy": sum(right_by.values()) / steps if steps else float("nan"),
+        "exact_accuracy": sum(exact_by.values()) / steps if steps else float("nan"),
+        "steps": float(steps),
+    }
+    for kind in sorted(steps_by):
+        figures[f"exact_accuracy/{kind}"] = exact_by[kind] / steps_by[kind]
+    return figures
+
+
+def describer_figures(
+    describer: Describer,
+    episodes: Sequence[Episode],
+    batch_size: int,
+    max_subtasks: int,
+) -> dict[str, float]:
+    """Exact match of next instructions (teacher-forced context) and of free-running plans."""
+    describer.eval()
+    queries = [
+        (e.goal, [s.plan_text or "" for s in e.subtasks[:j]])
+        for e in episodes
+        for j in range(len(e.subtasks) + 1)
+    ]
+    targets = [
+        normalize_text(e.subtasks[j].plan_text or "") if j < len(e.subtasks) else None
+        for e in episodes
+        for j in range(len(e.subtasks) + 1)
+    ]
+    predicted: list[str | None] = []
+    for start in range(0, len(queries), batch_size):
+        chunk = queries[start : start + batch_size]
+        predicted += describer.next_instructions([g for g, _ in chunk], [p for _, p in chunk])
+    matches = [_same(p, t) for p, t in zip(predicted, targets, strict=True)]
+    instruction = [m for m, t in zip(matches, targets, strict=True) if t is not None]
+    ending = [m for m, t in zip(matches, targets, strict=True) if t is None]
+    plans = free_running_plans(describer, [e.goal for e in episodes], batch_size, max_subtasks)
+    whole = [
+        [normalize_text(p) for p in plan] == [normalize_text(s.plan_text or "") for s in e.subtasks]
+        for plan, e in zip(plans, episodes, strict=True)
+    ]
+    return {
+        "exact_match": float(np.mean(instruction)) if instruction else float("nan"),
+        "end_of_plan_accuracy": float(np.mean(ending)) if ending else float("nan"),
+        "exact_match_with_end": float(np.mean(matches)) if matches else float("nan"),
+        "plan_exact_match": float(np.mean(whole)) if whole else float("nan"),
+        "instructions": float(len(instruction)),
+    }
+
+
+def free_running_plans(
+    describer: Describer, goals: Sequence[str], batch_size: int, max_subtasks: int
+) -> list[list[str]]:
+    """The describer's whole plan for each goal (its own instructions as context)."""
+    plans: list[list[str]] = [[] for _ in goals]
+    open_rows = list(range(len(goals)))
+    for _ in range(max_subtasks):
+        if not open_rows:
+            break
+        still = []
+        for start in range(0, len(open_rows), batch_size):
+            rows = open_rows[start : start + batch_size]
+            texts = describer.next_instructions([goals[i] for i in rows], [plans[i] for i in rows])
+            for row, text in zip(rows, texts, strict=True):
+                if text is not None:
+                    plans[row].append(text)
+                    still.append(row)
+        open_rows = still
+    return plans
+
+
+def _same(predicted: str | None, target: str | None) -> bool:
+    if predicted is None or target is None:
+        return predicted is None and target is None
+    return normalize_text(predicted) == target
