@@ -157,3 +157,8 @@ def test_writing_is_deterministic(tmp_path: Path) -> None:
     assert first == second
     with zipfile.ZipFile(tmp_path / "1.npz") as archive:
         assert {info.date_time for info in archive.infolist()} == {(1980, 1, 1, 0, 0, 0)}
+
+
+def test_store_is_readable_by_others(tmp_path: Path) -> None:
+    path = save_episodes(tmp_path / "p.npz", [make_episode(0)])
+    assert path.stat().st_mode & 0o044 == 0o044

@@ -59,11 +59,18 @@ def save_episodes(path: str | Path, episodes: Sequence[Episode]) -> Path:
             )
             stream.flush()
             os.fsync(stream.fileno())
+        os.chmod(temp_name, 0o666 & ~_current_umask())
         os.replace(temp_name, path)
     except BaseException:
         Path(temp_name).unlink(missing_ok=True)
         raise
     return path
+
+
+def _current_umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def _write_archive(stream: BinaryIO, arrays: dict[str, np.ndarray]) -> None:
