@@ -9,7 +9,7 @@
 - Path-length-weighted success as ALFRED defines it: a success scores ``w* / max(w*, w_hat)``
   (expert length over the longer of expert and agent lengths), a failure 0. The paper's Eq. 13
   writes the ratio the other way round (``w_hat / max(w*, w_hat)``), which would reward long
-  paths; we follow ALFRED's definition, which the paper's numbers were computed with.
+  paths rather than discount them; we follow ALFRED's definition.
 """
 
 from __future__ import annotations
