@@ -1,0 +1,130 @@
+"""Infer where each movable object starts: in or on which receptacle (ALFRED does not record it).
+
+Rules, first match wins:
+
+1. the trial's own plan: a PickupObject subgoal that first touches the object names the
+   receptacle it is taken from (``coordinateReceptacleObjectId``: class and position);
+2. the trial's own actions: an object first picked up right after the expert opened a
+   receptacle (in the same subgoal, not closed in between) starts in that receptacle;
+3. sitting on a movable receptacle: an object that is not itself a receptacle, at most 0.12 m
+   (horizontally) from a Bowl/Plate/Pan/... and 0 to 0.25 m above it, starts in it;
+4. the floor plan's content points (see :mod:`slhsp.envs.alfred.scene`): the receptacle in which
+   some expert found an object within 0.5 m of this one's position (leave-one-trial-out
+   agreement with rule 1 on the expert data: 95 %);
+5. otherwise it stands free (no receptacle).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from slhsp.envs.alfred.objects import MOVABLE_RECEPTACLES, RECEPTACLES
+from slhsp.envs.alfred.scene import Scene
+from slhsp.envs.alfred.trial import Trial
+
+ON_RECEPTACLE_RADIUS = 0.12
+ON_RECEPTACLE_HEIGHT = (0.0, 0.25)
+CONTENT_POINT_RADIUS = 0.5
+
+
+def infer_parents(
+    scene: Scene,
+    trial: Trial,
+    ids: Sequence[str],
+    classes: Sequence[str],
+    positions: np.ndarray,
+) -> list[int]:
+    """The initial receptacle (object index, -1 for none) of every object ``ids[i]``.
+
+    The first ``scene.num_static`` objects are the scene's static objects, in scene order.
+    """
+    count = len(ids)
+    parents = [-1] * count
+    index = {object_id: i for i, object_id in enumerate(ids)}
+    first_touch = _first_touches(trial)
+    spans = trial.subgoal_spans()
+    movable_receptacles = [
+        i for i in range(scene.num_static, count) if classes[i] in MOVABLE_RECEPTACLES
+    ]
+
+    def resolve(cls: str, position: tuple[float, float, float]) -> int:
+        candidates = [i for i in range(count) if classes[i] == cls]
+        if not candidates:
+            return -1
+        distance = np.abs(positions[candidates] - np.asarray(position)).max(axis=1)
+        return candidates[int(distance.argmin())]
+
+    # rule 1: the receptacle named by the pickup that first touches the object
+    for subgoal, (first, last) in zip(trial.subgoals, spans, strict=True):
+        if subgoal.kind != "PickupObject" or subgoal.source is None:
+            continue
+        target = index.get(subgoal.target_id or "")
+        if target is None or not first <= first_touch.get(subgoal.target_id or "", -1) <= last:
+            continue
+        receptacle = resolve(*subgoal.source)
+        if receptacle >= 0 and receptacle != target:
+            parents[target] = receptacle
+
+    # rule 2: picked up from a receptacle the expert had just opened
+    opened: dict[int, int] = {}
+    for t, action in enumerate(trial.low_actions):
+        opened = {k: v for k, v in opened.items() if v == action.subgoal}
+        target = index.get(action.object_id or "")
+        if target is None:
+            continue
+        if action.action == "OpenObject":
+            opened[target] = action.subgoal
+        elif action.action == "CloseObject":
+            opened.pop(target, None)
+        elif (
+            action.action == "PickupObject"
+            and first_touch.get(action.object_id or "") == t
+            and parents[target] < 0
+            and opened
+        ):
+            parents[target] = next(reversed(opened))
+
+    for i in range(scene.num_static, count):
+        if parents[i] >= 0:
+            continue
+        parents[i] = _on_movable_receptacle(i, classes, positions, movable_receptacles)
+        if parents[i] < 0:
+            parents[i] = _nearest_content_point(scene, positions[i])
+    return parents
+
+
+def _first_touches(trial: Trial) -> dict[str, int]:
+    """objectId -> index of the first low action that acts on it."""
+    first: dict[str, int] = {}
+    for t, action in enumerate(trial.low_actions):
+        for object_id in (action.object_id, action.receptacle_id):
+            if object_id is not None and object_id not in first:
+                first[object_id] = t
+    return first
+
+
+def _on_movable_receptacle(
+    i: int, classes: Sequence[str], positions: np.ndarray, receptacles: list[int]
+) -> int:
+    if classes[i] in RECEPTACLES or not receptacles:
+        return -1
+    candidates = np.array([r for r in receptacles if r != i])
+    if candidates.size == 0:
+        return -1
+    offset = positions[i] - positions[candidates]
+    horizontal = np.hypot(offset[:, 0], offset[:, 2])
+    low, high = ON_RECEPTACLE_HEIGHT
+    ok = (horizontal <= ON_RECEPTACLE_RADIUS) & (offset[:, 1] >= low) & (offset[:, 1] <= high)
+    if not ok.any():
+        return -1
+    return int(candidates[ok][int(horizontal[ok].argmin())])
+
+
+def _nearest_content_point(scene: Scene, position: np.ndarray) -> int:
+    if scene.content_positions.shape[0] == 0:
+        return -1
+    distance = np.linalg.norm(scene.content_positions - position, axis=1)
+    best = int(distance.argmin())
+    return int(scene.content_receptacles[best]) if distance[best] <= CONTENT_POINT_RADIUS else -1
