@@ -56,11 +56,10 @@ def atomic_write(path: str | Path, write: Callable[[Path], None]) -> None:
         write(temporary)
 
 
-def remove_stale_temporaries(path: str | Path) -> None:
-    """Delete temporary files left next to ``path`` by writes that were killed."""
-    target = Path(path)
-    if target.parent.is_dir():
-        for stale in target.parent.glob(f"{target.name}.tmp-*"):
+def remove_stale_temporaries(folder: str | Path) -> None:
+    """Delete the temporary files that killed writes left in ``folder``."""
+    for stale in Path(folder).glob("*.tmp-*"):
+        if stale.name.rpartition(".tmp-")[2].isdigit():
             with contextlib.suppress(FileNotFoundError):
                 stale.unlink()
 

@@ -23,6 +23,17 @@ Loss normalisation. ``loss_fn`` returns the SUM of the loss over the batch's uni
 of units; the trainer divides by the unit count summed over all ranks, so the gradient of a
 global batch is the same on one process or on many.
 
+Distributed. Under ``torchrun`` every rank takes its strided share of each GLOBAL batch
+(``optim.batch_size`` examples in all), model and loss run inside one DDP module (so ``loss_fn``
+gets the plain model and may call any submodule), and only rank 0 writes files; every rank reads
+the checkpoint when resuming (several nodes need a shared run folder). A rank left without
+examples by a short last batch runs one example with zero weight, so DDP's reduction still
+matches. Metric names must be the same in every batch.
+
+Modes. ``fit`` calls ``model.train()`` at the start and after each evaluation; a frozen
+submodule that must stay in eval mode (no dropout) should be kept there by the model's own
+``train()`` override.
+
 Speed. Per-step figures stay on the device and are reduced once every ``log_every`` steps (one
 synchronisation for the loss, the metrics, the unit counts and the NaN check); a NaN or infinite
 loss is therefore detected at the next log or checkpoint step, named by the exact step where it
@@ -32,6 +43,7 @@ first appeared, and no checkpoint is written after it.
 from __future__ import annotations
 
 import csv
+import gc
 import math
 import random
 import time
@@ -197,9 +209,14 @@ def fit(
         lengths, count_units, evaluate, find_unused_parameters,
     )  # fmt: skip
     ctx = distributed.setup(trainer.device)
+    run = None
     try:
-        return _StageRun(job, ctx).run()
+        run = _StageRun(job, ctx)
+        return run.run()
     finally:
+        del run  # DDP's reducer holds work of the process group: free it before the group
+        if ctx.active:
+            gc.collect()
         distributed.teardown(ctx)
 
 
@@ -257,8 +274,8 @@ class _Sums:
             self.names = names
         elif names != self.names:
             raise ValueError(
-                f"loss_fn returned metrics {names[4:]} at step {step}, but {self.names[4:]} "
-                "before: every batch must report the same metric names"
+                f"loss_fn returned metrics {_metric_names(names)} at step {step} but "
+                f"{_metric_names(self.names)} before: every batch must report the same names"
             )
         if not self.rows:
             self.first_step = step
@@ -288,6 +305,10 @@ class _Sums:
     def load(self, state: Mapping[str, Any]) -> None:
         self.window = dict(state["window"])
         self.epoch = dict(state["epoch"])
+
+
+def _metric_names(columns: Sequence[str]) -> list[str]:
+    return [c.partition(":")[2] for c in columns if c.startswith("metric:")]
 
 
 def _as_float64(values: Sequence[Number], device: torch.device) -> torch.Tensor:
@@ -373,7 +394,7 @@ class _StageRun:
     def _resume(self) -> None:
         path = self.folder / CHECKPOINT
         if self.ctx.is_main:
-            files.remove_stale_temporaries(path)
+            files.remove_stale_temporaries(self.folder)
         if not path.is_file():
             return
         state = files.load_checkpoint(path)
