@@ -159,6 +159,8 @@ def _pickup(state: State, class_id: int) -> str:
         return reason
     state.parent[index] = -1
     state.held = index
+    state.moved[index] = True
+    state.moved[state.contents(index)] = True
     state.changed()
     return ""
 
@@ -211,7 +213,8 @@ def _place_point(state: State, receptacle: int) -> np.ndarray:
 
 
 def _running_faucet(state: State, basin: int) -> bool:
-    return any(b == basin and state.flags[f, ON] for f, b in state.basin_of.items())
+    faucet = state.faucet_of.get(basin)
+    return faucet is not None and bool(state.flags[faucet, ON])
 
 
 def _wash(state: State, objects: list[int]) -> None:
@@ -272,8 +275,10 @@ def _toggle_on(state: State, class_id: int) -> str:
     if state.classes[index] == _MICROWAVE:
         for inside in state.contents(index):
             state.flags[inside, HOT] = 1
-    elif state.classes[index] == _FAUCET and index in state.basin_of:
-        _wash(state, state.contents(state.basin_of[index]))
+    elif state.classes[index] == _FAUCET:
+        for basin, faucet in state.faucet_of.items():
+            if faucet == index:
+                _wash(state, state.contents(basin))
     state.changed()
     return ""
 

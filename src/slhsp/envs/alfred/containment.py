@@ -6,8 +6,9 @@ Rules, first match wins:
    receptacle it is taken from (``coordinateReceptacleObjectId``: class and position);
 2. the trial's own actions: an object first picked up right after the expert opened a
    receptacle (in the same subgoal, not closed in between) starts in that receptacle;
-3. sitting on a movable receptacle: an object that is not itself a receptacle, at most 0.12 m
-   (horizontally) from a Bowl/Plate/Pan/... and 0 to 0.25 m above it, starts in it;
+3. sitting in a movable receptacle: an object that is not itself a receptacle and lies within
+   the receptacle class's extent (``MOVABLE_EXTENT``: horizontal radius and height range around
+   its position, measured on the expert data) starts in the nearest such receptacle;
 4. the floor plan's content points (see :mod:`slhsp.envs.alfred.scene`): the receptacle in which
    some expert found an object within 0.5 m of this one's position (leave-one-trial-out
    agreement with rule 1 on the expert data: 95 %);
@@ -24,8 +25,22 @@ from slhsp.envs.alfred.objects import MOVABLE_RECEPTACLES, RECEPTACLES
 from slhsp.envs.alfred.scene import Scene
 from slhsp.envs.alfred.trial import Trial
 
-ON_RECEPTACLE_RADIUS = 0.12
-ON_RECEPTACLE_HEIGHT = (0.0, 0.25)
+MOVABLE_EXTENT: dict[str, tuple[float, float, float]] = {
+    "Bowl": (0.15, -0.03, 0.2),
+    "Box": (0.4, -0.35, 0.1),
+    "Cup": (0.15, -0.03, 0.25),
+    "Mug": (0.15, -0.03, 0.25),
+    "Pan": (0.25, -0.03, 0.2),
+    "Plate": (0.17, -0.03, 0.1),
+    "Pot": (0.2, -0.05, 0.3),
+}
+"""Movable receptacle class -> (horizontal radius, lowest and highest height offset) in metres
+of what lies in it (the Box position is its top: its contents sit below it)."""
+LONG_OBJECTS = frozenset(
+    {"ButterKnife", "Fork", "Knife", "Ladle", "Pen", "Pencil", "Spatula", "Spoon"}
+)
+LONG_EXTRA = 0.1
+"""Long objects have their position at one end: their extent test is 0.1 m more generous."""
 CONTENT_POINT_RADIUS = 0.5
 
 
@@ -108,18 +123,17 @@ def _first_touches(trial: Trial) -> dict[str, int]:
 def _on_movable_receptacle(
     i: int, classes: Sequence[str], positions: np.ndarray, receptacles: list[int]
 ) -> int:
-    if classes[i] in RECEPTACLES or not receptacles:
+    if classes[i] in RECEPTACLES:
         return -1
-    candidates = np.array([r for r in receptacles if r != i])
-    if candidates.size == 0:
-        return -1
-    offset = positions[i] - positions[candidates]
-    horizontal = np.hypot(offset[:, 0], offset[:, 2])
-    low, high = ON_RECEPTACLE_HEIGHT
-    ok = (horizontal <= ON_RECEPTACLE_RADIUS) & (offset[:, 1] >= low) & (offset[:, 1] <= high)
-    if not ok.any():
-        return -1
-    return int(candidates[ok][int(horizontal[ok].argmin())])
+    best, best_distance = -1, np.inf
+    for r in receptacles:
+        radius, low, high = MOVABLE_EXTENT.get(classes[r], (0.12, 0.0, 0.25))
+        radius += LONG_EXTRA if classes[i] in LONG_OBJECTS else 0.0
+        offset = positions[i] - positions[r]
+        horizontal = float(np.hypot(offset[0], offset[2]))
+        if horizontal <= radius and low <= offset[1] <= high and horizontal < best_distance:
+            best, best_distance = r, horizontal
+    return best
 
 
 def _nearest_content_point(scene: Scene, position: np.ndarray) -> int:

@@ -64,7 +64,7 @@ def goal_poses(state: State, class_ids: set[int]) -> np.ndarray:
     ids = {state.ids[i] for i in movables}
     if ids:
         for (cell, rotation, horizon), aimed in scene.aims.items():
-            if horizon in HORIZONS and ids.intersection(aimed):
+            if horizon in HORIZONS and ids.intersection(i for i, _ in aimed):
                 goal[cell, rotation, HORIZONS.index(horizon)] = True
     return goal
 

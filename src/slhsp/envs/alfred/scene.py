@@ -16,10 +16,10 @@ What does not change between the trials of a floor plan:
   such a pose even when its pivot (the objectId position, which can sit far from the visible
   surface of a long counter) is outside the geometric reach rule;
 - aims: for each pose (cell, rotation, horizon), the objectIds that an expert of this floor plan
-  interacted with from it. With a class-only interface the simulator cannot know which of two
-  cabinets in reach the agent points at; at a pose where an expert acted on one of them it
-  picks that one (the object that pose looks at; the most often aimed one first), elsewhere the
-  one nearest the view centre.
+  interacted with from it, and whether the object had been picked up before. With a class-only
+  interface the simulator cannot know which of two cabinets in reach the agent points at; at a
+  pose where an expert acted on one of them it picks that one (the object that pose looks at;
+  the most often aimed one first), elsewhere the one nearest the view centre.
 
 :class:`SceneLibrary` finds the trials of a floor plan by folder name, reads them, builds the
 scene on first use and keeps it; scenes are read-only, so any number of environments share one
@@ -68,8 +68,11 @@ class Scene:
     static_classes: np.ndarray  # [S] int16 class ids
     static_positions: np.ndarray  # [S, 3] metres
     interaction_poses: frozenset[tuple[int, int, int]]  # (static index, cell, rotation)
-    aims: dict[tuple[int, int, int], tuple[str, ...]]  # (cell, rotation, horizon) -> objectIds
+    aims: dict[tuple[int, int, int], tuple[tuple[str, bool], ...]]
+    """(cell, rotation, horizon) -> (objectId, whether it had been picked up before), most
+    frequent first."""
     free_ahead: np.ndarray  # [C, 4] int: MoveAheads possible in a row facing r (at most 8)
+    side_free: np.ndarray  # [C, 4] int: 1 if the cell to the left is free + 2 if the right one is
     content_positions: np.ndarray  # [P, 3]: where the expert found objects in a receptacle
     content_receptacles: np.ndarray  # [P] int: static index of that receptacle
     cell_index: dict[tuple[int, int], int] = field(repr=False)
@@ -176,18 +179,24 @@ def build_scene(root: Path, floor_plan: str, trials: Iterable[Trial]) -> Scene:
                 content_receptacles.append(receptacle)
 
     interaction: set[tuple[int, int, int]] = set()
-    aims: dict[tuple[int, int, int], Counter[str]] = {}
+    aims: dict[tuple[int, int, int], Counter[tuple[str, bool]]] = {}
     for object_id, (x, z, yaw, horizon) in openable.items():
         cell = cells.get((to_grid(x), to_grid(z)))
         if cell is not None:
             interaction.add((static_index[object_id], cell, rotation_index(yaw)))
-            aims.setdefault((cell, rotation_index(yaw), int(horizon)), Counter())[object_id] += 1
+            aims.setdefault((cell, rotation_index(yaw), int(horizon)), Counter())[
+                object_id, False
+            ] += 1
     for trial, poses in zip(trials, trial_poses, strict=True):
+        picked: set[str] = set()
         for action, (gx, gz, rotation, horizon) in zip(trial.low_actions, poses, strict=False):
             target = action.target_id
             if target is None:
                 continue
-            aims.setdefault((cells[(gx, gz)], rotation, horizon), Counter())[target] += 1
+            pose = (cells[(gx, gz)], rotation, horizon)
+            aims.setdefault(pose, Counter())[target, target in picked] += 1
+            if action.action == "PickupObject":
+                picked.add(target)
             if target in static_index:
                 interaction.add((static_index[target], cells[(gx, gz)], rotation))
 
@@ -204,6 +213,7 @@ def build_scene(root: Path, floor_plan: str, trials: Iterable[Trial]) -> Scene:
         interaction_poses=frozenset(interaction),
         aims={pose: tuple(i for i, _ in ids.most_common()) for pose, ids in aims.items()},
         free_ahead=_free_ahead(neighbors),
+        side_free=_side_free(neighbors),
         content_positions=np.array(content_positions, dtype=np.float64).reshape(-1, 3),
         content_receptacles=np.array(content_receptacles, dtype=np.int64),
         cell_index=cells,
@@ -232,6 +242,13 @@ def _free_ahead(neighbors: np.ndarray, limit: int = 8) -> np.ndarray:
                 count += 1
             free[cell, rotation] = count
     return free
+
+
+def _side_free(neighbors: np.ndarray) -> np.ndarray:
+    free = neighbors >= 0
+    left = np.roll(free, 1, axis=1)  # facing r, the left cell is the one ahead facing r - 1
+    right = np.roll(free, -1, axis=1)
+    return left.astype(np.int64) + 2 * right.astype(np.int64)
 
 
 class _StaticCollector:

@@ -52,6 +52,8 @@ FLAG_NAMES: tuple[str, ...] = ("open", "on", "hot", "cold", "clean", "dirty", "f
 """Columns of ``State.flags``: the per-object state bits."""
 MAX_DEPTH = 6
 """Deepest nesting of containers (an egg in a bowl in a fridge is depth 2)."""
+VIEW_CACHE_SIZE = 4096
+"""Views kept per state before the cache starts afresh."""
 
 
 @dataclass
@@ -65,9 +67,11 @@ class State:
     flags: np.ndarray  # [N, 8] uint8, columns FLAG_NAMES
     parent: np.ndarray  # [N] int64 receptacle index, -1 none
     active: np.ndarray  # [N] bool: False for sliced objects and pieces not yet cut
+    moved: np.ndarray  # [N] bool: picked up at least once since the start
     pieces: dict[int, tuple[int, ...]]  # sliceable object -> its piece slots
-    basin_of: dict[int, int]  # faucet -> the sink basin it cleans
+    faucet_of: dict[int, int]  # sink basin -> the faucet that runs into it
     index_of: dict[str, int]  # objectId -> index (shared between copies)
+    parent_class1: np.ndarray  # [N + 1] class id + 1 of each object, 0 at index -1 (no parent)
     cell: int
     rotation: int
     horizon: int
@@ -82,8 +86,8 @@ class State:
     _carried: np.ndarray | None = field(default=None, repr=False)
     _candidates: np.ndarray | None = field(default=None, repr=False)
     _candidates_version: int = field(default=-1, repr=False)
-    _view: View | None = field(default=None, repr=False)
-    _view_key: tuple[int, int, int, int] = field(default=(-1, -1, -1, -1), repr=False)
+    _views: dict[tuple[int, int, int], View] = field(default_factory=dict, repr=False)
+    _views_version: int = field(default=-1, repr=False)
 
     @property
     def num_objects(self) -> int:
@@ -115,9 +119,11 @@ class State:
             flags=self.flags.copy(),
             parent=self.parent.copy(),
             active=self.active.copy(),
+            moved=self.moved.copy(),
             pieces=self.pieces,
-            basin_of=self.basin_of,
+            faucet_of=self.faucet_of,
             index_of=self.index_of,
+            parent_class1=self.parent_class1,
             cell=self.cell,
             rotation=self.rotation,
             horizon=self.horizon,
@@ -173,14 +179,18 @@ class State:
         return found
 
     def view(self) -> View:
-        """What the agent sees now (computed once per pose and state version)."""
-        key = (self.cell, self.rotation, self.horizon, self.version)
-        if self._view is None or key != self._view_key:
+        """What the agent sees now. Views are kept per pose until objects change (a revisited
+        pose costs a dictionary look-up)."""
+        if self._views_version != self.version or len(self._views) >= VIEW_CACHE_SIZE:
+            self._views = {}
+            self._views_version = self.version
+        key = (self.cell, self.rotation, self.horizon)
+        view = self._views.get(key)
+        if view is None:
             from slhsp.envs.alfred.view import compute_view
 
-            self._view = compute_view(self)
-            self._view_key = key
-        return self._view
+            view = self._views[key] = compute_view(self)
+        return view
 
     def class_name(self, index: int) -> str:
         """Class name of object ``index``."""
@@ -256,9 +266,11 @@ def initial_state(scene: Scene, trial: Trial) -> State:
         flags=flags,
         parent=parent,
         active=active,
+        moved=np.zeros(count, dtype=bool),
         pieces=pieces,
-        basin_of=_faucet_basins(classes, position_array, scene.num_static),
+        faucet_of=_basin_faucets(classes, position_array, scene.num_static),
         index_of={object_id: i for i, object_id in enumerate(ids)},
+        parent_class1=np.append(class_ids + 1, 0).astype(np.uint8),
         cell=cell,
         rotation=rotation_index(init.rotation),
         horizon=min(max(horizon, HORIZON_MIN), HORIZON_MAX),
@@ -333,13 +345,14 @@ def _initial_flags(
             decided.add(i)
 
 
-def _faucet_basins(classes: list[str], positions: np.ndarray, num_static: int) -> dict[int, int]:
-    basins = [i for i in range(num_static) if classes[i] == "SinkBasin"]
+def _basin_faucets(classes: list[str], positions: np.ndarray, num_static: int) -> dict[int, int]:
+    """Each sink basin's nearest faucet (a double sink shares the one faucet the data shows)."""
+    faucets = [i for i in range(num_static) if classes[i] == "Faucet"]
     result = {}
     for i in range(num_static):
-        if classes[i] == "Faucet" and basins:
-            distance = np.linalg.norm(positions[basins] - positions[i], axis=1)
-            result[i] = basins[int(distance.argmin())]
+        if classes[i] == "SinkBasin" and faucets:
+            distance = np.linalg.norm(positions[faucets] - positions[i], axis=1)
+            result[i] = faucets[int(distance.argmin())]
     return result
 
 

@@ -12,7 +12,9 @@ interactions on the ALFRED data:
 
 - movable: within 1.5 m, |horizontal angle| <= 45 and |vertical angle from the camera axis|
   <= 35 (so looking up or down matters); from a pose at which an expert of this floor plan
-  acted on this very object (``Scene.aims``), within 2 m, 60 and 45 degrees;
+  acted on this very object (``Scene.aims``; the aim holds while the object has been moved as
+  much as when the expert aimed: not yet, or already picked up once), within 2 m, 60 and 45
+  degrees;
 - static: within 2.0 m and |horizontal angle| <= 80 (static positions are pivots that can lie
   far from the visible surface, so no vertical limit), or from a pose at which an expert of
   this floor plan interacted with it (``Scene.interaction_poses``).
@@ -44,7 +46,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from slhsp.envs.alfred.geometry import GRID, HORIZON_MIN, HORIZON_STEP, relative
+from slhsp.envs.alfred.geometry import CAMERA_HEIGHT, GRID, HORIZON_MIN, HORIZON_STEP, relative
 from slhsp.envs.alfred.objects import CLASSES, IS_MOVABLE, IS_OPENABLE, NUM_CLASSES, human_name
 from slhsp.envs.alfred.scene import Scene
 from slhsp.envs.alfred.state import FLAG_NAMES, OPEN, State
@@ -88,7 +90,11 @@ def _static_geometry(scene: Scene, cell: int, rotation: int) -> tuple[np.ndarray
         return cached
     gx, gz = scene.cells[cell]
     distance, angle, down = relative(
-        float(gx) * GRID, float(gz) * GRID, rotation, scene.agent_y + 0.675, scene.static_positions
+        float(gx) * GRID,
+        float(gz) * GRID,
+        rotation,
+        scene.agent_y + CAMERA_HEIGHT,
+        scene.static_positions,
     )
     reach = (distance <= STATIC_REACH) & (np.abs(angle) <= STATIC_REACH_ANGLE)
     for index in range(scene.num_static):
@@ -101,29 +107,57 @@ def _static_geometry(scene: Scene, cell: int, rotation: int) -> tuple[np.ndarray
     return cached
 
 
+_RAD = 180.0 / np.pi
+_HALF_ANGLE_BIN, _HALF_PITCH_BIN = ANGLE_BINS // 2, PITCH_BINS // 2
+
+
+def _movable_geometry(
+    state: State, candidates: np.ndarray, cell: int, rotation: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Distance, angle and down angle of the candidate movables (axis-aligned facing makes the
+    projections sign flips)."""
+    positions = state.positions[candidates]
+    gx, gz = state.scene.cells[cell]
+    dx = positions[:, 0] - gx * GRID
+    dz = positions[:, 2] - gz * GRID
+    if rotation == 0:
+        forward, right = dz, dx
+    elif rotation == 1:
+        forward, right = dx, -dz
+    elif rotation == 2:
+        forward, right = -dz, -dx
+    else:
+        forward, right = -dx, dz
+    distance = np.hypot(dx, dz)
+    angle = np.arctan2(right, forward) * _RAD
+    down = np.arctan2(state.camera_y - positions[:, 1], distance) * _RAD
+    return distance, angle, down
+
+
 def compute_view(state: State) -> View:
     """The view of the agent in ``state``."""
     scene = state.scene
     cell, rotation, horizon = state.cell, state.rotation, state.horizon
     s_index, s_distance, s_angle, s_down, s_reach = _static_geometry(scene, cell, rotation)
     candidates = state.visible_candidates()
-    ax, az = state.agent_xz
-    m_distance, m_angle, m_down = relative(
-        ax, az, rotation, state.camera_y, state.positions[candidates]
-    )
+    m_distance, m_angle, m_down = _movable_geometry(state, candidates, cell, rotation)
     m_pitch = np.abs(m_down - horizon)
     m_abs_angle = np.abs(m_angle)
-    m_reach = (
-        (m_distance <= MOVABLE_REACH)
-        & (m_abs_angle <= MOVABLE_REACH_ANGLE)
-        & (m_pitch <= MOVABLE_REACH_PITCH)
-    )
+    near = m_distance <= MOVABLE_REACH
+    m_reach = near & (m_abs_angle <= MOVABLE_REACH_ANGLE) & (m_pitch <= MOVABLE_REACH_PITCH)
+    aimed_objects: list[int] = []
     aimed_ids = scene.aims.get((cell, rotation, horizon))
-    aimed_objects = None
     if aimed_ids:
-        aimed_objects = np.array([state.index_of.get(i, -1) for i in aimed_ids])
-        m_reach |= np.isin(candidates, aimed_objects) & (
-            (m_distance <= AIMED_REACH)
+        # an aim holds while the object is as moved (or not) as when the expert aimed at it
+        for object_id, was_moved in aimed_ids:
+            index = state.index_of.get(object_id, -1)
+            if index >= 0 and state.moved[index] == was_moved:
+                aimed_objects.append(index)
+        aimed_mask = np.zeros(state.num_objects, dtype=bool)
+        aimed_mask[aimed_objects] = True
+        m_reach |= (
+            aimed_mask[candidates]
+            & (m_distance <= AIMED_REACH)
             & (m_abs_angle <= AIMED_REACH_ANGLE)
             & (m_pitch <= AIMED_REACH_PITCH)
         )
@@ -132,59 +166,62 @@ def compute_view(state: State) -> View:
         & (m_distance <= MOVABLE_VIEW_RANGE)
         & (m_pitch <= VIEW_HALF_ANGLE)
     )
-    index = np.concatenate((s_index, candidates[m_seen]))
-    distance = np.concatenate((s_distance, m_distance[m_seen]))
-    angle = np.concatenate((s_angle, m_angle[m_seen]))
-    down = np.concatenate((s_down, m_down[m_seen]))
-    reach = np.concatenate((s_reach, m_reach[m_seen]))
+    seen = np.flatnonzero(m_seen)
+    index = np.concatenate((s_index, candidates[seen]))
+    distance = np.concatenate((s_distance, m_distance[seen]))
+    angle = np.concatenate((s_angle, m_angle[seen]))
+    pitch = np.concatenate((s_down, m_down[seen]))
+    pitch -= horizon
+    reach = np.concatenate((s_reach, m_reach[seen]))
 
     reach_order = np.flatnonzero(reach)
-    # interactions pick the aimed object first, then the one nearest the view centre
-    priority = np.hypot(angle[reach_order], down[reach_order] - horizon)
-    if aimed_objects is not None:
+    if reach_order.size > 1:
+        # interactions try the aimed object first, then the one nearest the view centre
+        priority = np.hypot(angle[reach_order], pitch[reach_order])
         for rank, aimed in enumerate(aimed_objects):
             priority[index[reach_order] == aimed] -= 1000.0 - rank
-    reach_order = reach_order[np.argsort(priority, kind="stable")]
+        reach_order = reach_order[np.argsort(priority, kind="stable")]
     if index.size > ROWS - 1:
         keep = np.lexsort((distance, ~reach))[: ROWS - 1]
         keep = keep[np.argsort(distance[keep], kind="stable")]
     else:
         keep = np.argsort(distance, kind="stable")
     rows = index[keep]
-    count = rows.size
+    row_distance = distance[keep]
+    row_angle = angle[keep]
 
     observation = np.zeros((ROWS, FEATURES), dtype=np.uint8)
-    body = observation[1 : count + 1]
-    body[:, 0] = state.classes[rows] + 1
-    body[:, 1] = np.minimum(distance[keep] / GRID, DISTANCE_BINS - 1)
-    half_angle = ANGLE_BINS // 2
-    body[:, 2] = np.clip(np.rint(angle[keep] / 10.0), -half_angle, half_angle) + half_angle
-    half_pitch = PITCH_BINS // 2
-    body[:, 3] = (
-        np.clip(np.rint((down[keep] - horizon) / 10.0), -half_pitch, half_pitch) + half_pitch
-    )
+    body = observation[1 : rows.size + 1]
+    classes = state.classes
+    body[:, 0] = classes[rows] + 1
+    body[:, 1] = np.minimum(row_distance * (1.0 / GRID), DISTANCE_BINS - 1)
+    # |angle| <= 80 for everything seen, so its bin needs no clipping
+    body[:, 2] = np.rint(row_angle * 0.1) + _HALF_ANGLE_BIN
+    pitch_bin = np.rint(pitch[keep] * 0.1)
+    np.minimum(pitch_bin, _HALF_PITCH_BIN, out=pitch_bin)
+    np.maximum(pitch_bin, -_HALF_PITCH_BIN, out=pitch_bin)
+    body[:, 3] = pitch_bin + _HALF_PITCH_BIN
     body[:, 4:12] = state.flags[rows]
     parents = state.parent[rows]
-    body[:, 12] = np.where(parents >= 0, state.classes[np.maximum(parents, 0)] + 1, 0)
+    body[:, 12] = state.parent_class1[parents]
     body[:, 13] = reach[keep]
 
     agent = observation[0]
     held = state.held
     if held >= 0:
-        agent[0] = state.classes[held] + 1
+        agent[0] = classes[held] + 1
         agent[4:12] = state.flags[held]
         inside = np.flatnonzero((state.parent == held) & state.active)
         if inside.size:
-            agent[12] = state.classes[inside[0]] + 1
+            agent[12] = classes[inside[0]] + 1
     agent[1] = (horizon - HORIZON_MIN) // HORIZON_STEP
     agent[2] = scene.free_ahead[cell, rotation]
-    neighbors = scene.neighbors[cell]
-    agent[3] = int(neighbors[(rotation - 1) % 4] >= 0) + 2 * int(neighbors[(rotation + 1) % 4] >= 0)
+    agent[3] = scene.side_free[cell, rotation]
     return View(
         observation=observation,
         objects=rows,
-        distance=distance[keep],
-        angle=angle[keep],
+        distance=row_distance,
+        angle=row_angle,
         reach=index[reach_order],
         reach_distance=distance[reach_order],
     )
