@@ -35,7 +35,8 @@ class TinyTransformer(torch.nn.Module):
 
     def forward(self, tokens: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
         # tokens, mask: [B, T] -> logits [B, T, V]
-        causal = torch.nn.Transformer.generate_square_subsequent_mask(tokens.shape[1])
+        steps = tokens.shape[1]
+        causal = torch.ones(steps, steps, dtype=torch.bool, device=tokens.device).triu(1)
         hidden = self.encoder(
             self.embed(tokens), mask=causal, src_key_padding_mask=~mask, is_causal=True
         )
@@ -87,7 +88,7 @@ def main() -> None:
     lengths = [len(s) for s in data]
     optim = StageConfig(epochs=1, batch_size=args.batch_size, lr=1e-4, grad_clip=1.0)
     trainer = TrainerConfig(progress=False, tensorboard=args.tensorboard)
-    ratios = []
+    trained, bare = [], []
     for repeat in range(args.repeats):
         torch.manual_seed(repeat)
         model = TinyTransformer(args.d_model, 2, 4, 2 * args.d_model)
@@ -95,13 +96,20 @@ def main() -> None:
             model, loss_fn, data, collate, optim, trainer, repeat, lengths,
             count_units=lambda batch: int(batch["mask"].sum()),
         )  # fmt: skip
-        ratios.append(figures["ratio"])
+        trained.append(figures["trainer_units_per_s"])
+        bare.append(figures["bare_units_per_s"])
         print(
-            f"repeat {repeat}: trainer {figures['trainer_units_per_s']:.0f} timesteps/s, "
-            f"bare {figures['bare_units_per_s']:.0f} timesteps/s, ratio {figures['ratio']:.3f}"
+            f"repeat {repeat}: trainer {trained[-1]:.0f} timesteps/s, "
+            f"bare {bare[-1]:.0f} timesteps/s, ratio {figures['ratio']:.3f}"
         )
-    print(f"median ratio {statistics.median(ratios):.3f} over {args.repeats} repeats "
-          f"({torch.get_num_threads()} threads)")  # fmt: skip
+    # on a shared machine other work only ever slows a run down: the fastest run of each is
+    # the least disturbed estimate
+    print(
+        f"best of {args.repeats}: trainer {max(trained):.0f}, bare {max(bare):.0f} timesteps/s, "
+        f"ratio {max(trained) / max(bare):.3f}; median ratio "
+        f"{statistics.median(t / b for t, b in zip(trained, bare, strict=True)):.3f} "
+        f"({torch.get_num_threads()} threads, {args.examples} examples, batch {args.batch_size})"
+    )
 
 
 if __name__ == "__main__":

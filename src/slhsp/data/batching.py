@@ -15,6 +15,7 @@ from collections.abc import Sequence
 
 import numpy as np
 import torch
+from torch.nn.utils.rnn import pad_sequence
 
 BUCKET_BATCHES = 50  # batches per sorting chunk in length bucketing
 
@@ -56,14 +57,13 @@ def pad_sequences(
     """Stack tensors of shape ``[T_i, *rest]`` into ``[B, T, *rest]``, padding the time axis."""
     if not sequences:
         raise ValueError("pad_sequences needs at least one sequence")
-    longest = max(len(seq) for seq in sequences)
-    width = longest if max_len is None else max_len
-    if width < longest:
-        raise ValueError(f"a sequence has {longest} steps, more than max_len={max_len}")
-    first = sequences[0]
-    out = first.new_full((len(sequences), width, *first.shape[1:]), pad_value)
-    for row, seq in enumerate(sequences):
-        out[row, : len(seq)] = seq
+    padded = pad_sequence(list(sequences), batch_first=True, padding_value=pad_value)
+    if max_len is None or max_len == padded.shape[1]:
+        return padded
+    if max_len < padded.shape[1]:
+        raise ValueError(f"a sequence has {padded.shape[1]} steps, more than max_len={max_len}")
+    out = padded.new_full((padded.shape[0], max_len, *padded.shape[2:]), pad_value)
+    out[:, : padded.shape[1]] = padded
     return out
 
 

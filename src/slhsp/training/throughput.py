@@ -93,14 +93,15 @@ def trainer_overhead(
     Both train deep copies of ``model``. ``fit`` runs with the given trainer settings (logging,
     checkpoints and progress as configured) into a temporary run folder.
     """
+    batches = trainer_batches(dataset, collate, optim_cfg.batch_size, seed, 0, lengths)
+    # bare steps first: they also warm up the process (allocator, lazy imports) for fit
+    bare = bare_step_rate(model, loss_fn, batches, optim_cfg, trainer_cfg.device, count_units)
     one_epoch = optim_cfg.model_copy(update={"epochs": 1})
     with tempfile.TemporaryDirectory() as scratch:
         result = fit(
             "throughput", copy.deepcopy(model), loss_fn, dataset, collate, one_epoch,
             trainer_cfg, Path(scratch), seed, lengths=lengths, count_units=count_units,
         )  # fmt: skip
-    batches = trainer_batches(dataset, collate, optim_cfg.batch_size, seed, 0, lengths)
-    bare = bare_step_rate(model, loss_fn, batches, optim_cfg, trainer_cfg.device, count_units)
     trained = result.history[-1]["units_per_s"]
     return {"trainer_units_per_s": trained, "bare_units_per_s": bare, "ratio": trained / bare}
 
