@@ -97,6 +97,7 @@ class AlfredEnv(Environment):
         initial = cache.get(ref)
         if initial is None:
             initial = initial_state(self.library.scene(trial.floor_plan), trial)
+            initial.view()  # computed once, shared by every reset's copy
             cache[ref] = initial
             while len(cache) > STATE_CACHE_SIZE:
                 cache.popitem(last=False)

@@ -88,6 +88,8 @@ class State:
     _candidates_version: int = field(default=-1, repr=False)
     _views: dict[tuple[int, int, int], View] = field(default_factory=dict, repr=False)
     _views_version: int = field(default=-1, repr=False)
+    _shared_views: dict[tuple[int, int, int], View] | None = field(default=None, repr=False)
+    _shared_version: int = field(default=-1, repr=False)
 
     @property
     def num_objects(self) -> int:
@@ -110,7 +112,11 @@ class State:
         self.version += 1
 
     def copy(self) -> State:
-        """An independent copy (the scene stays shared)."""
+        """An independent copy (the scene stays shared; views computed so far are reused)."""
+        if self._shared_views is not None and self.version == self._shared_version:
+            views, views_valid = self._shared_views, True
+        else:
+            views, views_valid = self._views, self._views_version == self.version
         return State(
             scene=self.scene,
             ids=self.ids,
@@ -128,6 +134,15 @@ class State:
             rotation=self.rotation,
             horizon=self.horizon,
             held=self.held,
+            last_failed=self.last_failed,
+            version=self.version,
+            _shared_views=views if views_valid else None,
+            _shared_version=self.version,
+            _masks_version=self._masks_version,
+            _hidden=self._hidden,
+            _carried=self._carried,
+            _candidates=self._candidates,
+            _candidates_version=self._candidates_version,
         )
 
     def masks(self) -> tuple[np.ndarray, np.ndarray]:
@@ -180,16 +195,23 @@ class State:
 
     def view(self) -> View:
         """What the agent sees now. Views are kept per pose until objects change (a revisited
-        pose costs a dictionary look-up)."""
-        if self._views_version != self.version or len(self._views) >= VIEW_CACHE_SIZE:
-            self._views = {}
-            self._views_version = self.version
+        pose costs a dictionary look-up); copies of one state share the views of the objects'
+        state they started from (so the resets of a trial share them)."""
+        if self._shared_views is not None and self.version == self._shared_version:
+            views = self._shared_views
+        else:
+            if self._views_version != self.version:
+                self._views = {}
+                self._views_version = self.version
+            views = self._views
         key = (self.cell, self.rotation, self.horizon)
-        view = self._views.get(key)
+        view = views.get(key)
         if view is None:
             from slhsp.envs.alfred.view import compute_view
 
-            view = self._views[key] = compute_view(self)
+            view = compute_view(self)
+            if len(views) < VIEW_CACHE_SIZE:
+                views[key] = view
         return view
 
     def class_name(self, index: int) -> str:
