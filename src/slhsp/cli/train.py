@@ -1,10 +1,55 @@
-"""`slhsp train`: (to be implemented)."""
+"""`slhsp train`: run the SLHSP training stages into a run folder."""
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import typer
+
+from slhsp.cli.errors import user_errors
+
+STAGE_NAMES = ("separator", "segment", "skills", "prior", "describer", "all")
 
 
 def register(app: typer.Typer) -> None:
-    """Add the `train` commands to ``app``."""
-    del app
+    """Add the `train` command to ``app``."""
+    app.command("train")(train)
+
+
+def train(
+    overrides: list[str] = typer.Argument(
+        None, help="dotted key=value overrides, e.g. data.ann_percent=5 skills.beta=0.02"
+    ),
+    config: str = typer.Option(
+        ..., "--config", help="preset name (paper, cpu, babyai, tiny) or a YAML file"
+    ),
+    out: Path = typer.Option(..., "--out", help="run folder (created; an existing one resumes)"),
+    stage: list[str] = typer.Option(
+        ["all"],
+        "--stage",
+        help="stage(s) to run: separator, segment, skills, prior, describer or all (repeatable)",
+    ),
+) -> None:
+    """Train SLHSP: separator -> segment D -> skills (Alg. 1) -> prior (Alg. 2) -> describer.
+
+    Each stage can run alone and reuses the earlier ones from the run folder; finished stages
+    are skipped and an interrupted stage resumes from its last checkpoint. The resolved config,
+    split, tokenizer, weights, logs and metrics.json are written into OUT. Under torchrun every
+    rank runs this command (`torchrun --nproc_per_node=2 $(which slhsp) train ...`).
+    """
+    from slhsp.config import ConfigError, load_config
+    from slhsp.data.store import EpisodeStoreError
+    from slhsp.training.run import RunError
+    from slhsp.training.stages import STAGES, run_stages
+
+    unknown = [s for s in stage if s not in STAGE_NAMES]
+    if unknown:
+        from slhsp.cli.errors import fail
+
+        fail(f"unknown --stage {unknown[0]!r}; choose from {', '.join(STAGE_NAMES)}")
+    stages = STAGES if "all" in stage else tuple(s for s in STAGES if s in stage)
+    with user_errors(ConfigError, RunError, EpisodeStoreError, FileNotFoundError, ValueError):
+        resolved = load_config(config, overrides or [])
+        metrics = run_stages(resolved, out, stages, log=lambda line: typer.echo(line, err=True))
+    typer.echo(json.dumps(metrics, indent=2))

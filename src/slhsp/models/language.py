@@ -15,7 +15,7 @@ import torch
 from torch import Tensor, nn
 
 from slhsp.config import ModelConfig
-from slhsp.models.blocks import KVCache, Transformer, sinusoid
+from slhsp.models.blocks import KVCache, Transformer, causal_mask, sinusoid
 
 LANGUAGE, STEP = 0, 1
 
@@ -102,8 +102,12 @@ class MultimodalEncoder(nn.Module):
         self.fusion(words, text_mask[:, None, :], caches=caches, valid=text_mask)
         return caches
 
-    def step(self, step: Tensor, position: Tensor, caches: list[KVCache]) -> Tensor:
-        """Features of one new step token that attends to the language and all earlier steps."""
-        # step: [B, D]; position: [B] int -> [B, D]
-        x = step + sinusoid(position, self.d_model) + self.kinds.weight[STEP]
-        return self.fusion(x[:, None, :], caches=caches)[:, 0]
+    def extend(
+        self, steps: Tensor, positions: Tensor, step_valid: Tensor, caches: list[KVCache]
+    ) -> Tensor:
+        """Features of new step tokens, each attending to the language, the cached steps and
+        the new steps up to itself (causal); padded new steps are hidden from later ones."""
+        # steps: [B, P, D]; positions, step_valid: [B, P] -> [B, P, D]
+        x = steps + sinusoid(positions, self.d_model) + self.kinds.weight[STEP]
+        mask = causal_mask(steps.shape[1], steps.device) & step_valid[:, None, :]
+        return self.fusion(x, mask, caches=caches, valid=step_valid)

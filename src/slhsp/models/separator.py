@@ -77,18 +77,20 @@ class Separator(nn.Module):
         """Caches for online use, holding the encoded goal [B, L]."""
         return self.encoder.start(goal, goal_mask)
 
-    def step(
+    def extend(
         self,
-        observation: Tensor,
-        action: Tensor,
-        argument: Tensor,
-        position: Tensor,
+        observations: Tensor,
+        actions: Tensor,
+        arguments: Tensor,
+        positions: Tensor,
+        step_valid: Tensor,
         caches: list[KVCache],
     ) -> Tensor:
-        """End-of-subtask logit [B] of the step just taken (observation o_t, action a_t)."""
-        # observation: [B, *obs]; action, argument, position: [B] -> [B]
-        step = self.steps(observation[:, None], action[:, None], argument[:, None])[:, 0]
-        return self.head(self.encoder.step(step, position, caches)).squeeze(-1)
+        """End-of-subtask logits of new steps (o_t, a_t) after the cached ones."""
+        # observations: [B, P, *obs]; actions, arguments, positions, step_valid: [B, P] -> [B, P]
+        steps = self.steps(observations, actions, arguments)
+        features = self.encoder.extend(steps, positions, step_valid, caches)
+        return self.head(features).squeeze(-1)
 
 
 def inverse_frequency_weights(labels: Iterable[np.ndarray]) -> Tensor:

@@ -112,15 +112,23 @@ class SkillDecoder(nn.Module):
         hidden = self.transformer(x, mask, self.skill(z), memory_mask)
         return self._heads(hidden)
 
-    def step(
-        self, inputs: Tensor, position: Tensor, z: Tensor, caches: list[KVCache]
+    def extend(
+        self,
+        inputs: Tensor,
+        positions: Tensor,
+        step_valid: Tensor,
+        z: Tensor,
+        segments: Tensor,
+        caches: list[KVCache],
     ) -> tuple[Tensor, Tensor | None]:
-        """Logits of one new step given the cached history and the current skill."""
-        # inputs: [B, D]; position: [B]; z: [B, Z] -> [B, A], [B, O] or None
-        x = (inputs + sinusoid(position, self.d_model))[:, None]
-        hidden = self.transformer(x, memory=self.skill(z)[:, None], caches=caches)
-        actions, arguments = self._heads(hidden[:, 0])
-        return actions, arguments
+        """Logits of new steps after the cached history (each reads its own segment's z)."""
+        # inputs: [B, P, D]; positions, step_valid, segments: [B, P]; z: [B, J, Z]
+        # -> [B, P, A], [B, P, O] or None
+        x = inputs + sinusoid(positions, self.d_model)
+        mask = causal_mask(inputs.shape[1], inputs.device) & step_valid[:, None, :]
+        memory_mask = segment_members(segments, z.shape[1])
+        hidden = self.transformer(x, mask, self.skill(z), memory_mask, caches, step_valid)
+        return self._heads(hidden)
 
     def new_caches(self) -> list[KVCache]:
         """Empty key/value caches for ``step``."""
@@ -191,19 +199,28 @@ class SkillModel(nn.Module):
         inputs = seen + self.actions(previous, previous_args)
         return self.decoder(inputs, step_valid, z, segments)
 
-    def decode_step(
+    def decode_extend(
         self,
-        observation: Tensor,
-        previous_action: Tensor,
-        previous_argument: Tensor,
-        position: Tensor,
+        observations: Tensor,
+        previous_actions: Tensor,
+        previous_arguments: Tensor,
+        positions: Tensor,
+        step_valid: Tensor,
         z: Tensor,
+        segments: Tensor,
         caches: list[KVCache],
     ) -> tuple[Tensor, Tensor | None]:
-        """Online p_theta: logits for the current step (cached history, current skill z)."""
-        # observation: [B, *obs]; previous_action, previous_argument, position: [B]; z: [B, Z]
-        inputs = self.observations(observation) + self.actions(previous_action, previous_argument)
-        return self.decoder.step(inputs, position, z, caches)
+        """Online p_theta: logits of new steps after the cached history.
+
+        One step at a time for acting (P = 1, one segment: the current skill), or a whole
+        expert prefix at once before the agent takes over.
+        """
+        # observations: [B, P, *obs]; previous_*, positions, step_valid, segments: [B, P]
+        # z: [B, J, Z] -> [B, P, A], [B, P, O] or None
+        inputs = self.observations(observations) + self.actions(
+            previous_actions, previous_arguments
+        )
+        return self.decoder.extend(inputs, positions, step_valid, z, segments, caches)
 
     def loss(
         self,

@@ -39,7 +39,7 @@ import numpy as np
 import torch
 from transformers import PreTrainedTokenizerBase
 
-from slhsp.config import Config, read_run_config, save_config
+from slhsp.config import Config, StageConfig, read_run_config, save_config
 from slhsp.data.episode import Episode
 from slhsp.data.sparse import SparseSplit, sparse_split
 from slhsp.data.store import load_episodes
@@ -80,7 +80,7 @@ from slhsp.training.run import (
     write_json,
 )
 from slhsp.training.segment import boundary_scores, predict_ends
-from slhsp.training.trainer import fit, load_weights, stage_done
+from slhsp.training.trainer import TrainResult, fit, load_weights, stage_done
 from slhsp.training.validation import (
     decoder_figures,
     describer_figures,
@@ -266,6 +266,32 @@ def run_stages(
 # ---- helpers ---------------------------------------------------------------------------------
 
 
+@dataclass
+class StageJob:
+    """What ``fit`` needs for one training stage (also used by the throughput benchmark)."""
+
+    name: str
+    model: Any
+    loss_fn: Callable[[Any, Any], Any]
+    dataset: list[Any]
+    collate: Callable[[list[Any]], Any]
+    optim: StageConfig
+    units: Callable[[Any], int] | None = step_units  # timesteps (None: the loss's unit count)
+
+    @property
+    def lengths(self) -> list[int]:
+        """Example lengths (for length bucketing)."""
+        return [len(e) for e in self.dataset]
+
+    def fit(self, run: Run) -> TrainResult:
+        """Train (or reload, if finished) the stage in the run folder."""
+        return fit(
+            self.name, self.model, self.loss_fn, self.dataset, self.collate, self.optim,
+            run.config.trainer, run.folder, run.config.seed, lengths=self.lengths,
+            count_units=self.units,
+        )  # fmt: skip
+
+
 def _finished(run: Run, stage: str, trained: bool = True) -> bool:
     path = run.folder / METRICS
     if not path.is_file() or (trained and not stage_done(run.folder, stage)):
@@ -324,6 +350,22 @@ def separator_stage(run: Run) -> None:
         return
     started = time.perf_counter()
     cfg = run.config
+    job = separator_job(run)
+    job.fit(run)
+    model = job.model.to(run.device).eval()
+    threshold = cfg.separator.threshold
+    figures = _per_split(
+        run,
+        lambda eps: separator_figures(model, eps, run.text_ids, threshold, EVAL_BATCH, run.device),
+    )
+    figures["train_episodes"] = len(job.dataset)
+    figures["class_weights"] = [round(float(w), 4) for w in model.class_weights]
+    _record(run, "separator", started, figures)
+
+
+def separator_job(run: Run) -> StageJob:
+    """pi_se, its loss and its examples: the seg subset with boundaries, no instructions."""
+    cfg = run.config
     episodes = run.split.segmented(run.train)
     if not episodes:
         raise RunError("the seg subset is empty: raise data.seg_percent")
@@ -335,20 +377,7 @@ def separator_stage(run: Run) -> None:
     ]
     model = build_separator(cfg, run.spaces, run.vocab_size)
     model.class_weights.copy_(inverse_frequency_weights(e.labels for e in examples))
-    fit(
-        "separator", model, _separator_loss, examples, collate_separator, cfg.separator,
-        cfg.trainer, run.folder, cfg.seed, lengths=[len(e) for e in examples],
-        count_units=step_units,
-    )  # fmt: skip
-    model.to(run.device).eval()
-    threshold = cfg.separator.threshold
-    figures = _per_split(
-        run,
-        lambda eps: separator_figures(model, eps, run.text_ids, threshold, EVAL_BATCH, run.device),
-    )
-    figures["train_episodes"] = len(examples)
-    figures["class_weights"] = [round(float(w), 4) for w in model.class_weights]
-    _record(run, "separator", started, figures)
+    return StageJob("separator", model, _separator_loss, examples, collate_separator, cfg.separator)
 
 
 def _separator_loss(model: Separator, batch: dict[str, torch.Tensor]) -> Any:
@@ -440,20 +469,26 @@ def skills_stage(run: Run) -> None:
     if _finished(run, "skills"):
         return
     started = time.perf_counter()
-    cfg = run.config
     examples = predicted_segments(run)
-    model = build_skills(cfg, run.spaces, run.vocab_size)
-    beta, estimator = cfg.skills.beta, cfg.skills.kl_estimator
-    fit(
-        "skills", model, lambda m, b: m.loss(b, beta, estimator), examples, collate_skills,
-        cfg.skills, cfg.trainer, run.folder, cfg.seed, lengths=[len(e) for e in examples],
-        count_units=step_units,
-    )  # fmt: skip
-    model.to(run.device).eval()
+    job = skills_job(run, examples)
+    job.fit(run)
+    model = job.model.to(run.device).eval()
     figures = _per_split(run, lambda eps: {"z_from_q": _decoder(run, model, eps, None)})
     figures["train_trajectories"] = len(examples)
     figures["train_segments"] = int(sum(len(e.ends) for e in examples))
     _record(run, "skills", started, figures)
+
+
+def skills_job(run: Run, examples: list[SkillExample]) -> StageJob:
+    """The skill VAE, the negative ELBO of Eq. 5 and the segmented trajectories of D."""
+    cfg = run.config
+    model = build_skills(cfg, run.spaces, run.vocab_size)
+    beta, estimator = cfg.skills.beta, cfg.skills.kl_estimator
+
+    def loss(m: Any, batch: dict[str, torch.Tensor]) -> Any:
+        return m.loss(batch, beta, estimator)
+
+    return StageJob("skills", model, loss, examples, collate_skills, cfg.skills)
 
 
 def _decoder(run: Run, skills: Any, episodes: list[Episode], means: Any) -> dict[str, float]:
@@ -503,21 +538,9 @@ def prior_stage(run: Run) -> None:
     started = time.perf_counter()
     cfg = run.config
     skills = _load(run, "skills", build_skills(cfg, run.spaces, run.vocab_size), "the prior stage")
-    annotated = run.split.annotated(run.train)
-    if not annotated:
-        raise RunError("the ann subset is empty: raise data.ann_percent")
-    targets = skill_targets(run, skills, annotated)
-    examples = [
-        PriorExample(run.text_ids(s.plan_text or ""), mean[j], std[j])
-        for episode, (mean, std) in zip(annotated, targets, strict=True)
-        for j, s in enumerate(episode.subtasks)
-    ]
-    prior = build_prior(cfg, run.vocab_size)
-    fit(
-        "prior", prior, _prior_loss, examples, collate_prior, cfg.prior, cfg.trainer,
-        run.folder, cfg.seed, lengths=[len(e) for e in examples],
-    )  # fmt: skip
-    prior.to(run.device).eval()
+    job = prior_job(run, skills)
+    job.fit(run)
+    prior = job.model.to(run.device).eval()
 
     def figures_of(episodes: list[Episode]) -> dict[str, Any]:
         posteriors = skill_targets(run, skills, episodes)
@@ -532,8 +555,24 @@ def prior_stage(run: Run) -> None:
         return out
 
     figures = _per_split(run, figures_of)
-    figures["train_skills"] = len(examples)
+    figures["train_skills"] = len(job.dataset)
     _record(run, "prior", started, figures)
+
+
+def prior_job(run: Run, skills: Any) -> StageJob:
+    """The prior, the KL of Eq. 6 and (instruction, frozen q of its segment) pairs of ann."""
+    cfg = run.config
+    annotated = run.split.annotated(run.train)
+    if not annotated:
+        raise RunError("the ann subset is empty: raise data.ann_percent")
+    targets = skill_targets(run, skills, annotated)
+    examples = [
+        PriorExample(run.text_ids(s.plan_text or ""), mean[j], std[j])
+        for episode, (mean, std) in zip(annotated, targets, strict=True)
+        for j, s in enumerate(episode.subtasks)
+    ]
+    prior = build_prior(cfg, run.vocab_size)
+    return StageJob("prior", prior, _prior_loss, examples, collate_prior, cfg.prior, units=None)
 
 
 def _plan_text(subtask: Any) -> str:
@@ -582,28 +621,37 @@ def describer_stage(run: Run) -> None:
         return
     started = time.perf_counter()
     cfg = run.config
+    job = describer_job(run)
+    if run.ctx.is_main:
+        job.model.save_spec(run.folder / DESCRIBER_SPEC)
+    job.fit(run)
+    describer = job.model.to(run.device).eval()
+    figures = _per_split(
+        run, lambda eps: describer_figures(describer, eps, 64, cfg.agent.max_subtasks)
+    )
+    figures["train_examples"] = len(job.dataset)
+    _record(run, "describer", started, figures)
+
+
+def describer_job(run: Run) -> StageJob:
+    """The T5 describer, its token cross-entropy and the plans of the ann subset."""
+    cfg = run.config
     annotated = run.split.annotated(run.train)
     if not annotated:
         raise RunError("the ann subset is empty: raise data.ann_percent")
     describer = Describer.build(cfg.describer, run.tokenizer)
-    if run.ctx.is_main:
-        describer.save_spec(run.folder / DESCRIBER_SPEC)
     examples = describer_examples(describer, annotated)
 
     def collate(items: list[DescriberExample]) -> dict[str, torch.Tensor]:
         return describer.collate_texts([e.inputs for e in items], [e.target for e in items])
 
-    fit(
-        "describer", describer, _describer_loss, examples, collate, cfg.describer, cfg.trainer,
-        run.folder, cfg.seed, lengths=[len(e) for e in examples],
-        count_units=lambda b: int((b["labels"] >= 0).sum()),
-    )  # fmt: skip
-    describer.to(run.device).eval()
-    figures = _per_split(
-        run, lambda eps: describer_figures(describer, eps, 64, cfg.agent.max_subtasks)
+    return StageJob(
+        "describer", describer, _describer_loss, examples, collate, cfg.describer, _target_tokens
     )
-    figures["train_examples"] = len(examples)
-    _record(run, "describer", started, figures)
+
+
+def _target_tokens(batch: dict[str, torch.Tensor]) -> int:
+    return int((batch["labels"] >= 0).sum())
 
 
 def _describer_loss(model: Describer, batch: dict[str, torch.Tensor]) -> Any:

@@ -1,0 +1,104 @@
+"""Training throughput of every SLHSP stage: timesteps/s of ``fit`` and of bare steps.
+
+For each training stage (separator, skills, prior, describer) the stage's own model, loss,
+examples and collation are built exactly as ``slhsp train`` builds them, from the first
+``--episodes`` train episodes (all of them segmented and annotated). One epoch of
+:func:`slhsp.training.trainer.fit` (the preset's trainer settings, no progress bar) is timed
+against bare forward/backward/clip/AdamW steps on the same collated batches
+(:func:`slhsp.training.throughput.trainer_overhead`). The skills stage trains on ground-truth
+segments here (no separator needed) and the prior on targets from an untrained skill encoder:
+the work per step is the same. Units: real timesteps (separator, skills), instructions
+(prior), target tokens (describer).
+
+    .venv/bin/python benchmarks/train_throughput.py --config cpu --train data/alfred/train.npz
+    .venv/bin/python benchmarks/train_throughput.py --config babyai --train boss.npz
+    .venv/bin/python benchmarks/train_throughput.py --config tiny --synthetic 200
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+import time
+
+import torch
+
+from slhsp.config import load_config
+from slhsp.training.examples import SkillExample, ends_of, steps_of
+from slhsp.training.run import Spaces, build_skills
+from slhsp.training.stages import (
+    StageJob,
+    describer_job,
+    one_per_trajectory,
+    prepare_run,
+    prior_job,
+    separator_job,
+    skills_job,
+)
+from slhsp.training.synthetic import SPACE, SPEC, synthetic_episodes
+from slhsp.training.throughput import trainer_overhead
+
+
+def main() -> None:
+    """Print one row per stage: fit units/s, bare units/s, ratio (and write --json)."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--config", default="cpu", help="preset or YAML file")
+    parser.add_argument("--train", help="train episode store (default: the config's data.train)")
+    parser.add_argument("--synthetic", type=int, help="use N synthetic episodes instead")
+    parser.add_argument("--episodes", type=int, default=300, help="train episodes to use")
+    parser.add_argument("--stages", default="separator,skills,prior,describer")
+    parser.add_argument("--threads", type=int, default=0, help="torch threads (0: default)")
+    parser.add_argument("--json", help="also write the figures to this JSON file")
+    parser.add_argument("overrides", nargs="*", help="config key=value overrides")
+    args = parser.parse_args()
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    overrides = [*args.overrides, "trainer.progress=false", "data.seg_percent=100"]
+    overrides += ["data.ann_percent=100", f"data.max_episodes={args.episodes}"]
+    if args.train:
+        overrides.append(f"data.train={args.train}")
+    config = load_config(args.config, overrides)
+    train = spaces = None
+    if args.synthetic:
+        train, spaces = synthetic_episodes(args.synthetic), Spaces(SPEC, SPACE)
+    rows = []
+    with tempfile.TemporaryDirectory() as folder:
+        run = prepare_run(config, folder, train=train, valid={}, spaces=spaces)
+        for name in args.stages.split(","):
+            job = _job(run, name)
+            started = time.perf_counter()
+            figures = trainer_overhead(
+                job.model, job.loss_fn, job.dataset, job.collate, job.optim, config.trainer,
+                config.seed, lengths=job.lengths, count_units=job.units,
+            )  # fmt: skip
+            figures = {"stage": name, "examples": len(job.dataset), **figures}
+            figures["wall_s"] = time.perf_counter() - started
+            rows.append(figures)
+            print(
+                f"{name:>10}: fit {figures['trainer_units_per_s']:9.1f} units/s, bare "
+                f"{figures['bare_units_per_s']:9.1f} units/s, ratio {figures['ratio']:.3f} "
+                f"({len(job.dataset)} examples, {torch.get_num_threads()} threads)",
+                flush=True,
+            )
+    if args.json:
+        with open(args.json, "w") as handle:
+            json.dump(rows, handle, indent=2)
+
+
+def _job(run, name: str) -> StageJob:  # type: ignore[no-untyped-def]
+    if name == "separator":
+        return separator_job(run)
+    if name == "skills":
+        episodes = one_per_trajectory(run.train)
+        return skills_job(run, [SkillExample(**steps_of(e), ends=ends_of(e)) for e in episodes])
+    if name == "prior":
+        skills = build_skills(run.config, run.spaces, run.vocab_size).eval()
+        return prior_job(run, skills)
+    if name == "describer":
+        return describer_job(run)
+    raise SystemExit(f"unknown stage {name!r}")
+
+
+if __name__ == "__main__":
+    main()

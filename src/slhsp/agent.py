@@ -1,0 +1,621 @@
+"""The hierarchical SLHSP agent: describer -> skill prior -> skill decoder, separator ends subtasks.
+
+For each episode the describer writes the next instruction from the goal and the instructions
+so far; the skill prior turns it into a skill z (its mean, or a sample with
+``agent.sample_skill``); the skill decoder acts greedily from z and the whole history (object
+class for interactions); after each action the separator gives the probability that the
+subtask just ended, and above ``agent.boundary_threshold`` (or after ``max_subtask_steps``)
+the describer is asked for the next instruction. An episode ends at the describer's
+end-of-plan, after ``max_subtasks`` instructions, or when the caller stops it (the
+environment is done or over its limits).
+
+Many episodes run in lockstep: every call is batched over the running episodes, and the
+decoder and separator keep the keys and values of past steps (``models/blocks.KVCache``), so
+one step costs one query per episode however long the history is (attention over the cache
+grows linearly). Greedy plans do not depend on observations, so each episode's whole plan is
+written in a few batched describer calls at ``start``; a forced instruction makes the describer
+continue from it instead.
+
+Modes: the full agent (``start(goals)``); the low-level policy alone (``start(goals,
+instructions=[...])``: prior + decoder follow the given instruction, the separator decides when
+it is done), used for subtask evaluation after an expert prefix (``Prefix``); and externally
+driven steps (``act(..., forced_actions=...)``, ``end_subtask``, ``force_instruction``) for
+mixing in a navigator (+nav).
+
+Example::
+
+    from slhsp.agent import HierarchicalAgent, rollout
+    from slhsp.envs.babyai import BabyAIEnv
+    from slhsp.data.store import load_episodes
+
+    agent = HierarchicalAgent.load("runs/babyai")
+    episodes = load_episodes("data/babyai/valid.npz")[:16]
+    results = rollout(agent, [BabyAIEnv() for _ in episodes], episodes)
+    print(sum(r.goal_reached for r in results) / len(results))
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from slhsp.config import AgentConfig
+from slhsp.data.batching import pad_sequences, padding_mask
+from slhsp.data.episode import NO_ARGUMENT, Episode
+from slhsp.data.text import encode_texts
+from slhsp.envs.base import Environment
+from slhsp.models.blocks import KVCache
+from slhsp.models.observation import previous_actions
+from slhsp.training.examples import collate_text, segment_ids
+from slhsp.training.run import RunModels, load_models
+
+RUNNING = ""
+END_OF_PLAN = "end_of_plan"
+MAX_SUBTASKS = "max_subtasks"
+SUBTASK_DONE = "subtask_done"
+MAX_SUBTASK_STEPS = "max_subtask_steps"
+STOPPED = "stopped"
+
+
+@dataclass(frozen=True)
+class Prefix:
+    """Expert steps taken before the agent takes over (subtask evaluation).
+
+    ``ends`` are the inclusive last steps of the subtasks inside the prefix (the whole prefix
+    is one segment when empty); the decoder reads each with the skill encoder's posterior mean
+    as its z, as in training. ``instructions`` are those subtasks' plan texts: the describer's
+    context in the full agent.
+    """
+
+    observations: np.ndarray
+    actions: np.ndarray
+    arguments: np.ndarray
+    ends: tuple[int, ...] = ()
+    instructions: tuple[str, ...] = ()
+
+    @classmethod
+    def of_episode(cls, episode: Episode, until_step: int) -> Prefix:
+        """The first ``until_step`` steps of an expert episode, with its subtasks before that."""
+        done = [s for s in episode.subtasks if s.end < until_step]
+        ends = tuple(s.end for s in done)
+        if until_step and (not ends or ends[-1] != until_step - 1):
+            ends = (*ends, until_step - 1)
+        return cls(
+            episode.observations[:until_step],
+            episode.actions[:until_step],
+            episode.action_args[:until_step],
+            ends,
+            tuple(s.plan_text or "" for s in done),
+        )
+
+    def __len__(self) -> int:
+        return int(self.actions.shape[0])
+
+
+@dataclass
+class AgentState:
+    """Where each of B lockstep episodes stands (index i = the i-th goal given to ``start``)."""
+
+    goals: list[str]
+    low_level: bool
+    done: np.ndarray  # [B] bool
+    reasons: list[str]  # why each episode ended ("" while running)
+    instructions: list[str | None]  # current instruction
+    plans: list[list[str]]  # instructions so far (prefix ones included), current last
+    steps: np.ndarray  # [B] steps in the history (prefix included)
+    subtask_steps: np.ndarray  # [B] steps taken under the current instruction
+    end_probability: np.ndarray  # [B] separator output after the last action
+    subtask_ended: np.ndarray  # [B] bool: the last action ended a subtask
+    # ---- internals: one row per running episode ----
+    rows: list[int] = field(default_factory=list)
+    needs_instruction: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
+    planned: list[list[str | None]] = field(default_factory=list)
+    decoder_caches: list[KVCache] = field(default_factory=list)
+    separator_caches: list[KVCache] = field(default_factory=list)
+    z: Tensor | None = None  # [R, Z]
+    previous_action: Tensor | None = None  # [R]
+    previous_argument: Tensor | None = None  # [R]
+
+    @property
+    def running(self) -> list[int]:
+        """Indices of the episodes still running."""
+        return [i for i in range(len(self.goals)) if not self.done[i]]
+
+
+class HierarchicalAgent:
+    """Batched inference with the networks of a run folder."""
+
+    def __init__(
+        self,
+        models: RunModels,
+        config: AgentConfig | None = None,
+        device: str | torch.device = "cpu",
+        seed: int = 0,
+    ) -> None:
+        needed = ("separator", "skills", "prior")
+        missing = [name for name in needed if getattr(models, name) is None]
+        if missing:
+            raise ValueError(f"the agent needs the trained {', '.join(missing)} network(s)")
+        self.models = models
+        self.config = config or models.config.agent
+        self.device = torch.device(device)
+        self.space = models.spaces.action
+        self.generator = torch.Generator(device=self.device).manual_seed(seed)
+        interactions = torch.zeros(self.space.num_actions, dtype=torch.bool)
+        interactions[list(self.space.interactions)] = True
+        self.takes_argument = interactions.to(self.device)
+
+    @classmethod
+    def load(
+        cls,
+        run_dir: str | Path,
+        device: str | torch.device = "cpu",
+        config: AgentConfig | None = None,
+        with_describer: bool = True,
+    ) -> HierarchicalAgent:
+        """The agent of a trained run (``with_describer=False``: low-level mode only)."""
+        stages = ("separator", "skills", "prior", "describer")
+        if not with_describer:
+            stages = stages[:3]
+        return cls(load_models(run_dir, device, stages), config, device)
+
+    # ---- starting ---------------------------------------------------------------------------
+
+    def start(
+        self,
+        goals: Sequence[str],
+        instructions: Sequence[str] | None = None,
+        prefixes: Sequence[Prefix | None] | None = None,
+    ) -> AgentState:
+        """Begin B episodes: the full agent, or with ``instructions`` the low-level policy."""
+        count = len(goals)
+        if instructions is not None and len(instructions) != count:
+            raise ValueError(f"{len(instructions)} instructions for {count} goals")
+        if prefixes is not None and len(prefixes) != count:
+            raise ValueError(f"{len(prefixes)} prefixes for {count} goals")
+        low_level = instructions is not None
+        if not low_level and self.models.describer is None:
+            raise ValueError("this agent was loaded without a describer: pass instructions")
+        prefix_list = list(prefixes) if prefixes is not None else [None] * count
+        state = AgentState(
+            goals=list(goals),
+            low_level=low_level,
+            done=np.zeros(count, dtype=bool),
+            reasons=[RUNNING] * count,
+            instructions=[None] * count,
+            plans=[list(p.instructions) if p is not None else [] for p in prefix_list],
+            steps=np.zeros(count, dtype=np.int64),
+            subtask_steps=np.zeros(count, dtype=np.int64),
+            end_probability=np.zeros(count, dtype=np.float32),
+            subtask_ended=np.zeros(count, dtype=bool),
+            rows=list(range(count)),
+            needs_instruction=np.ones(count, dtype=bool),
+        )
+        with torch.inference_mode():
+            goal_ids, goal_mask = self._text(state.goals)
+            state.separator_caches = self.models.separator.start(goal_ids, goal_mask)
+            state.decoder_caches = self.models.skills.decoder.new_caches()
+            state.z = torch.zeros(count, self.models.config.model.z_dim, device=self.device)
+            state.previous_action = torch.full(
+                (count,), self.models.skills.actions.start, device=self.device
+            )
+            state.previous_argument = torch.full((count,), NO_ARGUMENT, device=self.device)
+            if any(p is not None and len(p) for p in prefix_list):
+                self._feed_prefixes(state, prefix_list, goal_ids, goal_mask)
+        if low_level:
+            assert instructions is not None
+            for i, text in enumerate(instructions):
+                state.plans[i].append(text)
+                state.instructions[i] = text
+            self._set_skills(state, list(range(count)))
+            state.needs_instruction[:] = False
+        else:
+            state.planned = self._plan_ahead(state.goals, state.plans)
+        return state
+
+    def _feed_prefixes(
+        self,
+        state: AgentState,
+        prefixes: list[Prefix | None],
+        goal_ids: Tensor,
+        goal_mask: Tensor,
+    ) -> None:
+        """Run the expert prefixes through decoder and separator caches in one batched pass."""
+        skills, separator = self.models.skills, self.models.separator
+        obs_shape = tuple(self.models.spaces.observation.shape)
+        observations, actions, arguments, segments, lengths = [], [], [], [], []
+        for prefix in prefixes:
+            if prefix is None or len(prefix) == 0:  # one padded step, hidden by the mask
+                observations.append(self._observations([np.zeros(obs_shape)], [0]))
+                actions.append(torch.zeros(1, dtype=torch.long))
+                arguments.append(torch.full((1,), NO_ARGUMENT))
+                segments.append(torch.zeros(1, dtype=torch.long))
+                lengths.append(0)
+                continue
+            ends = prefix.ends or (len(prefix) - 1,)
+            observations.append(self._observations(prefix.observations, range(len(prefix))))
+            actions.append(torch.as_tensor(np.asarray(prefix.actions, dtype=np.int64)))
+            arguments.append(torch.as_tensor(np.asarray(prefix.arguments, dtype=np.int64)))
+            segments.append(torch.as_tensor(segment_ids(ends, len(prefix))))
+            lengths.append(len(prefix))
+        obs = pad_sequences([o.to(self.device) for o in observations], 0)
+        acts = pad_sequences([a.to(self.device) for a in actions], 0)
+        args = pad_sequences([a.to(self.device) for a in arguments], NO_ARGUMENT)
+        valid = padding_mask(lengths, acts.shape[1]).to(self.device)
+        segs = pad_sequences(segments, -1).to(self.device)
+        segs = torch.where(valid, segs, torch.full_like(segs, -1))
+        num_segments = int(segs.max()) + 1
+        use_goal = skills.encoder.use_goal
+        posterior = skills.posterior(
+            obs, acts, args, segs, num_segments,
+            goal_ids if use_goal else None, goal_mask if use_goal else None,
+        )  # fmt: skip
+        previous, previous_args = previous_actions(acts, args, skills.actions.start)
+        positions = torch.arange(acts.shape[1], device=self.device).expand_as(acts)
+        skills.decode_extend(
+            obs, previous, previous_args, positions, valid, posterior.mean, segs,
+            state.decoder_caches,
+        )  # fmt: skip
+        separator.extend(obs, acts, args, positions, valid, state.separator_caches)
+        lengths_t = torch.as_tensor(lengths, device=self.device)
+        last = (lengths_t - 1).clamp(min=0)
+        rows = torch.arange(len(lengths), device=self.device)
+        has = lengths_t > 0
+        assert state.previous_action is not None and state.previous_argument is not None
+        state.previous_action = torch.where(has, acts[rows, last], state.previous_action)
+        state.previous_argument = torch.where(has, args[rows, last], state.previous_argument)
+        state.steps[:] = lengths
+
+    # ---- acting -----------------------------------------------------------------------------
+
+    def plan(self, state: AgentState) -> list[str | None]:
+        """Give every running episode that needs one its next instruction; returns them all.
+
+        An episode whose plan is over (or too long) is marked done here.
+        """
+        need = [i for i in state.running if state.needs_instruction[i]]
+        if not need:
+            return list(state.instructions)
+        limit = self.config.max_subtasks
+        fresh = []
+        unplanned = [i for i in need if not self._planned_next_known(state, i)]
+        if unplanned:
+            assert self.models.describer is not None
+            texts = self.models.describer.next_instructions(
+                [state.goals[i] for i in unplanned], [state.plans[i] for i in unplanned]
+            )
+            for i, text in zip(unplanned, texts, strict=True):
+                state.planned[i] = [*state.plans[i], text]
+        for i in need:
+            text = state.planned[i][len(state.plans[i])]
+            if text is None:
+                self._finish(state, i, END_OF_PLAN)
+            elif len(state.plans[i]) >= limit:
+                self._finish(state, i, MAX_SUBTASKS)
+            else:
+                state.plans[i].append(text)
+                state.instructions[i] = text
+                state.needs_instruction[i] = False
+                state.subtask_steps[i] = 0
+                fresh.append(i)
+        if fresh:
+            self._set_skills(state, fresh)
+        return list(state.instructions)
+
+    def act(
+        self,
+        state: AgentState,
+        observations: Sequence[np.ndarray | None] | np.ndarray,
+        forced_actions: Sequence[int] | None = None,
+        forced_arguments: Sequence[int] | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Actions [B] and object arguments [B] for the current observations of all B episodes.
+
+        Episodes that are done (before or during this call) get action -1. A forced action
+        (``forced_actions[i] >= 0``) is taken instead of the decoder's and enters the history;
+        its subtask then ends only through ``end_subtask``.
+        """
+        count = len(state.goals)
+        if len(observations) != count:
+            raise ValueError(f"{len(observations)} observations for {count} episodes")
+        if not state.low_level:
+            self.plan(state)
+        self._compact(state)
+        actions = np.full(count, -1, dtype=np.int64)
+        arguments = np.full(count, NO_ARGUMENT, dtype=np.int64)
+        state.subtask_ended[:] = False
+        if not state.rows:
+            return actions, arguments
+        rows = state.rows
+        missing = [i for i in rows if observations[i] is None]
+        if missing:
+            raise ValueError(f"no observation for running episode(s) {missing}")
+        with torch.inference_mode():
+            chosen, chosen_args, forced = self._decide(
+                state, observations, forced_actions, forced_arguments
+            )
+            probabilities = self._separate(state, observations, chosen, chosen_args)
+        chosen_np, args_np = chosen.cpu().numpy(), chosen_args.cpu().numpy()
+        for row, i in enumerate(rows):
+            actions[i], arguments[i] = chosen_np[row], args_np[row]
+            state.steps[i] += 1
+            state.subtask_steps[i] += 1
+            state.end_probability[i] = probabilities[row]
+            if forced[row]:
+                continue
+            if probabilities[row] > self.config.boundary_threshold:
+                self._end(state, i, SUBTASK_DONE)
+            elif state.subtask_steps[i] >= self.config.max_subtask_steps:
+                self._end(state, i, MAX_SUBTASK_STEPS)
+        return actions, arguments
+
+    def _decide(
+        self,
+        state: AgentState,
+        observations: Sequence[np.ndarray | None] | np.ndarray,
+        forced_actions: Sequence[int] | None,
+        forced_arguments: Sequence[int] | None,
+    ) -> tuple[Tensor, Tensor, np.ndarray]:
+        rows = state.rows
+        skills = self.models.skills
+        obs = self._observations(observations, rows)[:, None]
+        assert state.previous_action is not None and state.previous_argument is not None
+        assert state.z is not None
+        ones = torch.ones(len(rows), 1, dtype=torch.bool, device=self.device)
+        positions = torch.as_tensor(state.steps[rows], device=self.device)[:, None]
+        action_logits, argument_logits = skills.decode_extend(
+            obs, state.previous_action[:, None], state.previous_argument[:, None], positions,
+            ones, state.z[:, None], torch.zeros_like(positions), state.decoder_caches,
+        )  # fmt: skip
+        chosen = action_logits[:, 0].argmax(-1)
+        if argument_logits is not None:
+            chosen_args = argument_logits[:, 0].argmax(-1)
+            chosen_args = torch.where(self.takes_argument[chosen], chosen_args, NO_ARGUMENT)
+        else:
+            chosen_args = torch.full_like(chosen, NO_ARGUMENT)
+        forced = np.zeros(len(rows), dtype=bool)
+        if forced_actions is not None:
+            wanted = np.asarray(forced_actions, dtype=np.int64)[rows]
+            forced = wanted >= 0
+            given = (
+                np.asarray(forced_arguments, dtype=np.int64)[rows]
+                if forced_arguments is not None
+                else np.full(len(rows), NO_ARGUMENT)
+            )
+            mask = torch.as_tensor(forced, device=self.device)
+            chosen = torch.where(mask, torch.as_tensor(wanted, device=self.device), chosen)
+            chosen_args = torch.where(mask, torch.as_tensor(given, device=self.device), chosen_args)
+        state.previous_action, state.previous_argument = chosen, chosen_args
+        return chosen, chosen_args, forced
+
+    def _separate(
+        self,
+        state: AgentState,
+        observations: Sequence[np.ndarray | None] | np.ndarray,
+        actions: Tensor,
+        arguments: Tensor,
+    ) -> np.ndarray:
+        rows = state.rows
+        obs = self._observations(observations, rows)[:, None]
+        positions = torch.as_tensor(state.steps[rows], device=self.device)[:, None]
+        ones = torch.ones(len(rows), 1, dtype=torch.bool, device=self.device)
+        logits = self.models.separator.extend(
+            obs, actions[:, None], arguments[:, None], positions, ones, state.separator_caches
+        )
+        return torch.sigmoid(logits[:, 0]).cpu().numpy()
+
+    # ---- control ----------------------------------------------------------------------------
+
+    def stop(self, state: AgentState, episodes: Sequence[int], reason: str = STOPPED) -> None:
+        """Mark episodes as finished by the caller (environment done or over its limits)."""
+        for i in episodes:
+            if not state.done[i]:
+                self._finish(state, i, reason)
+
+    def end_subtask(self, state: AgentState, episodes: Sequence[int]) -> None:
+        """End the current subtask of these episodes (the next ``act`` plans the next one)."""
+        for i in episodes:
+            if not state.done[i]:
+                self._end(state, i, SUBTASK_DONE)
+
+    def force_instruction(self, state: AgentState, episode: int, text: str) -> None:
+        """Make episode ``episode`` follow ``text`` from its next step, as a new subtask.
+
+        It replaces the current instruction if no step was taken under it; the describer then
+        continues from the plan with ``text`` in it.
+        """
+        if state.done[episode]:
+            raise ValueError(f"episode {episode} is done")
+        if state.instructions[episode] is not None and state.subtask_steps[episode] == 0:
+            state.plans[episode][-1] = text
+        else:
+            state.plans[episode].append(text)
+        state.instructions[episode] = text
+        state.needs_instruction[episode] = False
+        state.subtask_steps[episode] = 0
+        self._set_skills(state, [episode])
+
+    # ---- internals --------------------------------------------------------------------------
+
+    def _end(self, state: AgentState, i: int, reason: str) -> None:
+        state.subtask_ended[i] = True
+        if state.low_level:
+            self._finish(state, i, reason)
+        else:
+            state.needs_instruction[i] = True
+
+    def _finish(self, state: AgentState, i: int, reason: str) -> None:
+        state.done[i] = True
+        state.reasons[i] = reason
+        state.needs_instruction[i] = False
+
+    def _compact(self, state: AgentState) -> None:
+        """Drop finished episodes from the batched caches."""
+        keep = [row for row, i in enumerate(state.rows) if not state.done[i]]
+        if len(keep) == len(state.rows):
+            return
+        index = torch.as_tensor(keep, dtype=torch.long, device=self.device)
+        for cache in (*state.decoder_caches, *state.separator_caches):
+            cache.select(index)
+        assert state.z is not None and state.previous_action is not None
+        assert state.previous_argument is not None
+        state.z = state.z.index_select(0, index)
+        state.previous_action = state.previous_action.index_select(0, index)
+        state.previous_argument = state.previous_argument.index_select(0, index)
+        state.rows = [state.rows[row] for row in keep]
+
+    def _set_skills(self, state: AgentState, episodes: Sequence[int]) -> None:
+        """Skills z of the current instructions of these episodes (prior mean or sample)."""
+        where = {i: row for row, i in enumerate(state.rows)}
+        rows = [where[i] for i in episodes if i in where]
+        if not rows:
+            return
+        texts = [state.instructions[state.rows[r]] or "" for r in rows]
+        with torch.inference_mode():
+            ids, mask = self._text(texts)
+            prior = self.models.prior(ids, mask)
+            if self.config.sample_skill:
+                noise = torch.randn(prior.mean.shape, generator=self.generator, device=self.device)
+                z = prior.mean + prior.stddev * noise
+            else:
+                z = prior.mean
+            assert state.z is not None
+            state.z[torch.as_tensor(rows, device=self.device)] = z
+
+    def _plan_ahead(self, goals: list[str], plans: list[list[str]]) -> list[list[str | None]]:
+        """Each episode's greedy plan after ``plans``, in batched describer calls."""
+        describer = self.models.describer
+        assert describer is not None
+        planned: list[list[str | None]] = [list(p) for p in plans]
+        open_rows = list(range(len(goals)))
+        batch = 256
+        for _ in range(self.config.max_subtasks + 1):
+            if not open_rows:
+                break
+            still = []
+            for start in range(0, len(open_rows), batch):
+                chunk = open_rows[start : start + batch]
+                texts = describer.next_instructions(
+                    [goals[i] for i in chunk],
+                    [list(planned[i]) for i in chunk],  # type: ignore[misc]
+                )
+                for i, text in zip(chunk, texts, strict=True):
+                    planned[i].append(text)
+                    if text is not None and len(planned[i]) <= self.config.max_subtasks:
+                        still.append(i)
+            open_rows = still
+        return planned
+
+    def _planned_next_known(self, state: AgentState, i: int) -> bool:
+        planned, done = state.planned[i], state.plans[i]
+        return len(planned) > len(done) and planned[: len(done)] == done
+
+    def _text(self, texts: Sequence[str]) -> tuple[Tensor, Tensor]:
+        limit = self.models.config.model.max_text_tokens
+        ids, mask = collate_text(encode_texts(self.models.tokenizer, list(texts), limit))
+        return ids.to(self.device), mask.to(self.device)
+
+    def _observations(
+        self, observations: Sequence[np.ndarray | None] | np.ndarray, rows: Sequence[int]
+    ) -> Tensor:
+        stacked = np.stack([np.asarray(observations[i]) for i in rows])
+        if self.models.spaces.observation.kind == "categorical":
+            return torch.as_tensor(stacked.astype(np.int64, copy=False), device=self.device)
+        return torch.as_tensor(stacked, dtype=torch.float32, device=self.device)
+
+
+# ---- running episodes --------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class RolloutResult:
+    """How one episode went."""
+
+    episode_id: str
+    goal_reached: bool
+    steps: int
+    failures: int
+    reason: str
+    instructions: tuple[str, ...]
+
+
+def rollout(
+    agent: HierarchicalAgent,
+    envs: Sequence[Environment],
+    episodes: Sequence[Episode],
+    on_step: Callable[[int], None] | None = None,
+) -> list[RolloutResult]:
+    """Run the full agent on ``episodes`` in lockstep, one environment per episode.
+
+    An episode ends at the agent's end of plan, when its environment says done, reaches its
+    goal, or passes ``max_steps`` / ``max_failures``. ``on_step(running)`` is called after each
+    lockstep step (e.g. to update a progress bar).
+    """
+    if len(envs) != len(episodes):
+        raise ValueError(f"{len(envs)} environments for {len(episodes)} episodes")
+    observations: list[Any] = [env.reset(e) for env, e in zip(envs, episodes, strict=True)]
+    state = agent.start([e.goal for e in episodes])
+    while state.running:
+        actions, arguments = agent.act(state, observations)
+        finished = []
+        for i in state.running:
+            env = envs[i]
+            result = env.step(int(actions[i]), int(arguments[i]))
+            observations[i] = result.observation
+            over = env.steps_taken >= env.max_steps or env.failures >= env.max_failures
+            if result.done or over or env.goal_reached():
+                finished.append(i)
+        agent.stop(state, finished)
+        if on_step is not None:
+            on_step(len(state.running))
+    return [
+        RolloutResult(
+            episode_id=e.episode_id,
+            goal_reached=env.goal_reached(),
+            steps=env.steps_taken,
+            failures=env.failures,
+            reason=state.reasons[i],
+            instructions=tuple(state.plans[i]),
+        )
+        for i, (env, e) in enumerate(zip(envs, episodes, strict=True))
+    ]
+
+
+def act_in_gym(
+    agent: HierarchicalAgent,
+    env: Any,
+    goal: str,
+    max_steps: int = 1000,
+    to_action: Callable[[int, int], Any] | None = None,
+    **reset_options: Any,
+) -> tuple[list[tuple[int, int]], float, AgentState]:
+    """Run the agent in a gymnasium env whose observation is the spec array.
+
+    ``to_action(action, argument)`` builds the env's action (default: the action id alone when
+    the action space has no arguments, else the pair). Returns the actions taken, the summed
+    reward and the final agent state.
+    """
+    convert = to_action or (
+        (lambda a, g: (a, g)) if agent.space.num_arguments else (lambda a, g: a)
+    )
+    observation, _ = env.reset(**reset_options)
+    state = agent.start([goal])
+    taken: list[tuple[int, int]] = []
+    total = 0.0
+    for _ in range(max_steps):
+        actions, arguments = agent.act(state, [observation])
+        if state.done[0] and actions[0] < 0:
+            break
+        taken.append((int(actions[0]), int(arguments[0])))
+        observation, reward, terminated, truncated, _ = env.step(convert(actions[0], arguments[0]))
+        total += float(reward)
+        if terminated or truncated:
+            agent.stop(state, [0])
+            break
+    return taken, total, state

@@ -1,0 +1,54 @@
+"""Attention masks, the key/value cache and positions."""
+
+from __future__ import annotations
+
+import torch
+
+from slhsp.models.blocks import KVCache, Transformer, causal_mask, masked_mean, sinusoid
+
+
+def test_incremental_decoding_with_cache_matches_the_full_causal_pass() -> None:
+    torch.manual_seed(0)
+    net = Transformer(16, 2, 4, 32, 0.0, cross=True).eval()
+    x, memory = torch.randn(2, 9, 16), torch.randn(2, 1, 16)
+    full = net(x, causal_mask(9), memory)
+    caches = net.new_caches()
+    steps = [net(x[:, t : t + 1], memory=memory, caches=caches) for t in range(9)]
+    assert torch.allclose(full, torch.cat(steps, dim=1), atol=1e-5)
+
+
+def test_cache_grows_past_its_first_capacity_and_keeps_selected_rows() -> None:
+    cache = KVCache()
+    for t in range(40):
+        value = torch.full((3, 1, 1, 2), float(t))
+        keys, _, valid = cache.append(value, value, torch.ones(3, 1, dtype=torch.bool))
+    assert keys.shape == (3, 1, 40, 2) and bool(valid.all())
+    cache.select(torch.tensor([2, 0]))
+    keys, _, _ = cache.append(
+        torch.zeros(2, 1, 1, 2), torch.zeros(2, 1, 1, 2), torch.ones(2, 1).bool()
+    )
+    assert keys.shape == (2, 1, 41, 2)
+    assert torch.equal(keys[:, 0, :40, 0], torch.arange(40.0).expand(2, 40))
+
+
+def test_fully_masked_rows_give_finite_outputs() -> None:
+    net = Transformer(8, 1, 2, 16, 0.0).eval()
+    mask = torch.zeros(1, 3, 3, dtype=torch.bool)
+    assert torch.isfinite(net(torch.randn(1, 3, 8), mask)).all()
+
+
+def test_future_steps_do_not_change_earlier_outputs() -> None:
+    torch.manual_seed(1)
+    net = Transformer(16, 2, 4, 32, 0.0).eval()
+    x = torch.randn(1, 6, 16)
+    changed = x.clone()
+    changed[:, 4:] = torch.randn(1, 2, 16)
+    out, out_changed = net(x, causal_mask(6)), net(changed, causal_mask(6))
+    assert torch.allclose(out[:, :4], out_changed[:, :4], atol=1e-6)
+    assert not torch.allclose(out[:, 4:], out_changed[:, 4:])
+
+
+def test_sinusoid_and_masked_mean() -> None:
+    assert sinusoid(torch.arange(5), 7).shape == (5, 7)
+    x = torch.tensor([[[1.0], [3.0], [100.0]]])
+    assert masked_mean(x, torch.tensor([[True, True, False]])).item() == 2.0

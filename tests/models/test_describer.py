@@ -1,0 +1,77 @@
+"""The T5 describer: inputs, targets with end of plan, training, greedy planning, spec files."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import torch
+
+from slhsp.config import DescriberConfig
+from slhsp.data.text import END_OF_PLAN, train_tokenizer
+from slhsp.models.describer import Describer, describer_input
+
+PLAN = ["go to the microwave", "open the microwave", "put the apple in the microwave"]
+SMALL = DescriberConfig(
+    d_model=32, n_layers=1, n_heads=2, d_ff=64, dropout=0.0, max_input_tokens=40
+)
+
+
+def _describer(config: DescriberConfig = SMALL) -> Describer:
+    torch.manual_seed(0)
+    tokenizer = train_tokenizer([*PLAN, "heat an apple", "cool a mug"] * 5, 200)
+    return Describer.build(config, tokenizer)
+
+
+def test_input_joins_goal_and_previous_instructions() -> None:
+    assert describer_input("heat an apple", []) == "goal: heat an apple previous: none"
+    assert describer_input("g", ["a", "b"]) == "goal: g previous: a ; b"
+
+
+def test_long_inputs_drop_the_oldest_instructions_first() -> None:
+    describer = _describer(SMALL.model_copy(update={"max_input_tokens": 24}))
+    ids = describer.input_ids("heat an apple", PLAN * 3)
+    text = describer.tokenizer.decode(ids, skip_special_tokens=True)
+    assert len(ids) <= 24 and text.startswith("goal: heat an apple")
+    assert text.endswith("put the apple in the microwave")
+
+
+def test_end_of_plan_target_is_its_own_token() -> None:
+    describer = _describer()
+    assert describer.target_ids(None) == [describer.end_id, describer.eos_id]
+    assert describer.tokenizer.convert_ids_to_tokens(describer.end_id) == END_OF_PLAN
+
+
+def test_trained_describer_writes_the_plan_and_ends_it() -> None:
+    describer = _describer()
+    inputs = [describer.input_ids("heat an apple", PLAN[:j]) for j in range(4)]
+    targets = [describer.target_ids(PLAN[j] if j < 3 else None) for j in range(4)]
+    batch = describer.collate_texts(inputs, targets)
+    optimizer = torch.optim.AdamW(describer.parameters(), lr=1e-2)
+    for _ in range(60):
+        out = describer.loss(describer(**batch), batch["labels"])
+        optimizer.zero_grad()
+        (out.total / out.count).backward()
+        optimizer.step()
+    describer.eval()
+    produced = describer.next_instructions(["heat an apple"] * 4, [PLAN[:j] for j in range(4)])
+    assert produced == [*PLAN, None]
+
+
+def test_spec_round_trip_rebuilds_the_same_network(tmp_path: Path) -> None:
+    describer = _describer()
+    describer.save_spec(tmp_path / "spec")
+    again = Describer.from_spec(tmp_path / "spec", SMALL)
+    again.load_state_dict(describer.state_dict())
+    assert again.end_id == describer.end_id
+    assert again.input_ids("heat an apple", PLAN[:1]) == describer.input_ids(
+        "heat an apple", PLAN[:1]
+    )
+    with pytest.raises(FileNotFoundError, match="no describer spec"):
+        Describer.from_spec(tmp_path / "missing", SMALL)
+
+
+def test_missing_pretrained_checkpoint_is_a_clear_error(tmp_path: Path) -> None:
+    config = SMALL.model_copy(update={"pretrained": str(tmp_path / "t5-small")})
+    with pytest.raises(FileNotFoundError, match="not a local T5 folder"):
+        _describer(config)

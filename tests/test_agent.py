@@ -1,0 +1,225 @@
+"""The hierarchical agent: lockstep batches, cached decoding, modes and external control."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import gymnasium
+import numpy as np
+import pytest
+import torch
+
+from slhsp.agent import (
+    END_OF_PLAN,
+    MAX_SUBTASK_STEPS,
+    MAX_SUBTASKS,
+    STOPPED,
+    SUBTASK_DONE,
+    HierarchicalAgent,
+    Prefix,
+    act_in_gym,
+    rollout,
+)
+from slhsp.data.episode import Episode
+from slhsp.training.synthetic import SyntheticEnv, synthetic_episodes
+from tests.training import fixtures
+
+synthetic_run = fixtures.synthetic_run
+EPISODES = synthetic_episodes(12, seed=1)
+
+
+class OracleDescriber:
+    """Writes the true plan of each goal (the agent's mechanics, whatever the describer learned)."""
+
+    def __init__(self, episodes: list[Episode]) -> None:
+        self.plans = {e.goal: [s.plan_text or "" for s in e.subtasks] for e in episodes}
+
+    def next_instructions(self, goals: list[str], previous: list[list[str]]) -> list[str | None]:
+        out: list[str | None] = []
+        for goal, done in zip(goals, previous, strict=True):
+            plan = self.plans[goal]
+            out.append(plan[len(done)] if len(done) < len(plan) else None)
+        return out
+
+
+@pytest.fixture(scope="module")
+def trained_agent(synthetic_run: Path) -> HierarchicalAgent:
+    return HierarchicalAgent.load(synthetic_run)
+
+
+@pytest.fixture(scope="module")
+def agent(synthetic_run: Path) -> HierarchicalAgent:
+    loaded = HierarchicalAgent.load(synthetic_run)
+    loaded.models.describer = OracleDescriber(EPISODES)  # type: ignore[assignment]
+    return loaded
+
+
+def _low_level(
+    agent: HierarchicalAgent, episodes: list[Episode], steps: int
+) -> tuple[list[list[np.ndarray]], list[list[int]], list[list[float]]]:
+    """Run each episode's first instruction; observations, actions, end probabilities."""
+    envs = [SyntheticEnv() for _ in episodes]
+    observations = [env.reset(e) for env, e in zip(envs, episodes, strict=True)]
+    state = agent.start(
+        [e.goal for e in episodes], instructions=[e.subtasks[0].plan_text for e in episodes]
+    )
+    seen: list[list[np.ndarray]] = [[] for _ in episodes]
+    taken: list[list[int]] = [[] for _ in episodes]
+    ends: list[list[float]] = [[] for _ in episodes]
+    for _ in range(steps):
+        if not state.running:
+            break
+        running = state.running
+        actions, arguments = agent.act(state, observations)
+        for i in running:
+            seen[i].append(observations[i])
+            taken[i].append(int(actions[i]))
+            ends[i].append(float(state.end_probability[i]))
+            observations[i] = envs[i].step(int(actions[i]), int(arguments[i])).observation
+    return seen, taken, ends
+
+
+def test_rollout_runs_many_episodes_in_lockstep(agent: HierarchicalAgent) -> None:
+    results = rollout(agent, [SyntheticEnv() for _ in EPISODES], EPISODES)
+    assert len(results) == len(EPISODES)
+    for result, episode in zip(results, EPISODES, strict=True):
+        assert result.reason in (END_OF_PLAN, STOPPED, MAX_SUBTASKS)
+        assert 0 < result.steps <= 100
+        plan = [s.plan_text for s in episode.subtasks]
+        assert list(result.instructions) == plan[: len(result.instructions)]
+    assert sum(r.goal_reached for r in results) >= 3  # trained skills follow the true plan
+
+
+def test_the_trained_describer_plans_in_the_full_agent(trained_agent: HierarchicalAgent) -> None:
+    results = rollout(trained_agent, [SyntheticEnv() for _ in EPISODES], EPISODES)
+    assert any(r.instructions for r in results)
+    assert all(r.reason in (END_OF_PLAN, STOPPED, MAX_SUBTASKS) for r in results)
+
+
+def test_agent_actions_are_the_networks_greedy_choices_on_the_same_history(
+    agent: HierarchicalAgent,
+) -> None:
+    episode = EPISODES[0]
+    seen, taken, ends = _low_level(agent, [episode], steps=6)
+    models = agent.models
+    obs = torch.as_tensor(np.stack(seen[0]))[None].long()
+    actions = torch.as_tensor(taken[0])[None]
+    arguments = torch.full_like(actions, -1)
+    valid = torch.ones_like(actions, dtype=torch.bool)
+    with torch.no_grad():
+        ids, mask = agent._text([episode.subtasks[0].plan_text or ""])
+        z = models.prior(ids, mask).mean[:, None]
+        logits, argument_logits = models.skills.decode(
+            obs, actions, arguments, valid, z, torch.zeros_like(actions)
+        )
+        goal, goal_mask = agent._text([episode.goal])
+        separator = models.separator(obs, actions, arguments, valid, goal, goal_mask)
+    assert logits.argmax(-1)[0].tolist() == taken[0]
+    assert np.allclose(torch.sigmoid(separator)[0].numpy(), ends[0], atol=1e-5)
+    del argument_logits
+
+
+def test_episodes_do_not_influence_each_other_in_a_batch(agent: HierarchicalAgent) -> None:
+    together = _low_level(agent, EPISODES[:4], steps=8)[1]
+    alone = [_low_level(agent, [e], steps=8)[1][0] for e in EPISODES[:4]]
+    assert together == alone
+
+
+def test_low_level_mode_follows_one_instruction_until_the_separator_ends_it(
+    agent: HierarchicalAgent,
+) -> None:
+    state = agent.start(
+        [e.goal for e in EPISODES], instructions=[e.subtasks[0].plan_text for e in EPISODES]
+    )
+    envs = [SyntheticEnv() for _ in EPISODES]
+    observations = [env.reset(e) for env, e in zip(envs, EPISODES, strict=True)]
+    for _ in range(agent.config.max_subtask_steps + 1):
+        actions, arguments = agent.act(state, observations)
+        for i in np.flatnonzero(actions >= 0):
+            observations[i] = envs[i].step(int(actions[i]), int(arguments[i])).observation
+    assert bool(state.done.all())
+    assert set(state.reasons) <= {SUBTASK_DONE, MAX_SUBTASK_STEPS}
+    assert all(len(plan) == 1 for plan in state.plans)
+    solved = sum(e.subtasks[0].end < env._t for env, e in zip(envs, EPISODES, strict=True))
+    assert solved >= len(EPISODES) // 2  # the trained decoder mostly does its first subtask
+
+
+def test_prefix_history_is_read_before_the_agent_acts(agent: HierarchicalAgent) -> None:
+    episode = EPISODES[1]
+    start = episode.subtasks[1].start
+    prefix = Prefix.of_episode(episode, start)
+    assert prefix.ends == (episode.subtasks[0].end,) and len(prefix) == start
+    state = agent.start([episode.goal], [episode.subtasks[1].plan_text], [prefix])
+    assert state.steps[0] == start and state.plans[0] == [
+        episode.subtasks[0].plan_text,
+        episode.subtasks[1].plan_text,
+    ]
+    actions, _ = agent.act(state, [episode.observations[start]])
+    skills = agent.models.skills
+    obs = torch.as_tensor(episode.observations[: start + 1])[None].long()
+    acts = torch.as_tensor(episode.actions[: start + 1])[None]
+    args = torch.as_tensor(episode.action_args[: start + 1])[None]
+    segments = torch.zeros_like(acts)
+    segments[0, start:] = 1
+    with torch.no_grad():
+        q = skills.posterior(
+            obs[:, :start], acts[:, :start], args[:, :start], segments[:, :start], 1
+        )
+        ids, mask = agent._text([episode.subtasks[1].plan_text or ""])
+        z = torch.cat([q.mean, agent.models.prior(ids, mask).mean[:, None]], dim=1)
+        logits, _ = skills.decode(obs, acts, args, torch.ones_like(acts).bool(), z, segments)
+    assert int(actions[0]) == int(logits[0, start].argmax())
+
+
+def test_forced_actions_hold_the_subtask_until_ended_and_instructions_can_be_forced(
+    agent: HierarchicalAgent,
+) -> None:
+    episode = EPISODES[2]
+    state = agent.start([episode.goal])
+    first = agent.plan(state)[0]
+    assert first is not None and state.plans[0] == [first]
+    observation = episode.observations[0]
+    for t in range(3):
+        actions, _ = agent.act(state, [observation], forced_actions=[int(episode.actions[t])])
+        assert int(actions[0]) == int(episode.actions[t]) and not state.subtask_ended[0]
+    assert state.subtask_steps[0] == 3 and state.plans[0] == [first]
+    agent.end_subtask(state, [0])
+    agent.plan(state)
+    assert len(state.plans[0]) == 2 or state.done[0]
+    if not state.done[0]:
+        agent.force_instruction(state, 0, "open the red box")
+        assert state.plans[0][-1] == "open the red box" and len(state.plans[0]) == 2
+        agent.act(state, [observation])
+        assert state.instructions[0] == "open the red box" or state.subtask_ended[0]
+
+
+def test_stopped_episodes_leave_the_batch(agent: HierarchicalAgent) -> None:
+    state = agent.start([e.goal for e in EPISODES[:3]])
+    observations = [e.observations[0] for e in EPISODES[:3]]
+    agent.act(state, observations)
+    agent.stop(state, [1])
+    actions, _ = agent.act(state, observations)
+    assert actions[1] == -1 and state.reasons[1] == STOPPED
+    assert 1 not in state.rows and state.decoder_caches[0].length == 2
+    with pytest.raises(ValueError, match="3 episodes"):
+        agent.act(state, observations[:2])
+
+
+class _GymSynthetic(gymnasium.Env):  # type: ignore[misc]
+    """A gymnasium view of SyntheticEnv (observation: the spec array)."""
+
+    def __init__(self, episode: Episode) -> None:
+        self.episode, self.env = episode, SyntheticEnv()
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):  # type: ignore[no-untyped-def]
+        return self.env.reset(self.episode), {}
+
+    def step(self, action):  # type: ignore[no-untyped-def]
+        result = self.env.step(int(action[0]), int(action[1]))
+        reward = 1.0 if self.env.goal_reached() else 0.0
+        return result.observation, reward, result.done, self.env.failures >= 10, {}
+
+
+def test_act_in_gym_runs_one_episode(agent: HierarchicalAgent) -> None:
+    taken, reward, state = act_in_gym(agent, _GymSynthetic(EPISODES[3]), EPISODES[3].goal)
+    assert taken and state.done[0] and reward >= 0.0
