@@ -1,0 +1,64 @@
+"""On the real ALFRED data: scene reconstruction, expert replays, episodes, render."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from slhsp.envs.alfred.env import AlfredEnv
+from slhsp.envs.alfred.episodes import build_episodes
+from slhsp.envs.alfred.render import render_trial
+from slhsp.envs.alfred.replay import replay_split
+from slhsp.envs.alfred.scene import SceneLibrary, expert_poses
+
+pytestmark = pytest.mark.alfred
+
+
+def test_scene_reconstruction(library: SceneLibrary) -> None:
+    scene = library.scene("FloorPlan308")  # a valid_unseen floor plan
+    assert scene.layout_cells < scene.num_cells
+    names = {scene.static_ids[i].split("|")[0] for i in range(scene.num_static)}
+    assert {"DeskLamp", "Desk", "Bed"} <= names
+    for ref in library.floor_plan_refs("FloorPlan308")[:20]:
+        for gx, gz, _, _ in expert_poses(library.trial(ref)):
+            assert scene.cell_of(gx, gz) >= 0
+
+
+@pytest.mark.parametrize("split", ["train", "valid_seen", "valid_unseen"])
+def test_expert_replays_reach_their_goals(alfred_root: Path, split: str) -> None:
+    report = replay_split(split, alfred_root, limit=40, progress=False)
+    summary = report.to_dict()
+    assert summary["trials"] == 40
+    assert summary["goal_success"] >= 0.975, report.failures()
+    assert summary["action_success"] >= 0.99
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("split", ["train", "valid_seen", "valid_unseen"])
+def test_full_split_replay_reaches_995_percent(alfred_root: Path, split: str) -> None:
+    report = replay_split(split, alfred_root, workers=2, progress=False)
+    assert report.to_dict()["goal_success"] >= 0.995, report.failures()[:20]
+
+
+def test_episodes_reset_reproduces_the_recorded_view(
+    alfred_root: Path, library: SceneLibrary
+) -> None:
+    report = build_episodes("valid_unseen", alfred_root, limit=6, progress=False)
+    assert len(report.episodes) >= 18 and report.skipped == []
+    env = AlfredEnv(library)
+    for episode in report.episodes[::3]:
+        assert np.array_equal(env.reset(episode), episode.observations[0])
+        for t in range(len(episode)):
+            result = env.step(int(episode.actions[t]), int(episode.action_args[t]))
+            if t + 1 < len(episode):
+                assert np.array_equal(result.observation, episode.observations[t + 1])
+        assert env.goal_reached()
+
+
+def test_render_a_real_trial(library: SceneLibrary, tmp_path: Path) -> None:
+    ref = library.refs("valid_seen")[0]
+    trial = library.trial(ref)
+    out = render_trial(library.scene(trial.floor_plan), trial, tmp_path / "trial.png")
+    assert out.stat().st_size > 20_000
