@@ -28,13 +28,14 @@ def main() -> None:
     start = time.perf_counter()
     save_episodes(args.out, report.episodes)
     save_s = time.perf_counter() - start
+    summary = report.summary()
     del report.episodes[:]
     rss_before = rss_mb()
     start = time.perf_counter()
     episodes = load_episodes(args.out)
     load_s = time.perf_counter() - start
     result = {
-        **report.summary(),
+        **summary,
         "build_s": round(report.seconds, 1),
         "save_s": round(save_s, 2),
         "store_mb": round(args.out.stat().st_size / 2**20, 1),
