@@ -10,9 +10,10 @@ The invariants (``check_invariants``), which every reachable state must keep:
 - contents move with their container (``Fuzzer`` checks across steps that an object's offset
   from the movable receptacle it is in never changes).
 
-``fuzz`` runs random actions on trials of every floor plan, with object arguments drawn mostly
-from the classes in view (so that interactions often succeed), and reports any violation or
-exception.
+``fuzz`` runs random actions on trials of every floor plan and reports any violation or
+exception: actions uniform over the 12 non-Stop actions (Stop with probability 0.005), object
+arguments mostly (80 %) the class of something in view so that interactions often succeed,
+else any id including invalid ones; episodes end at 1000 steps or 100 failed actions.
 """
 
 from __future__ import annotations
