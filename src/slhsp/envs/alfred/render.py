@@ -102,9 +102,10 @@ def render_trial(
             continue
         x, _, z = start_state.positions[index]
         if int(start_state.classes[index]) in relevant:
-            axes.plot(x, z, "o", color="black", markersize=4)
+            axes.plot(x, z, "o", color="black", markersize=4, zorder=8)
             axes.annotate(human_name(start_state.class_name(index)), (x, z), fontsize=7,
-                          weight="bold", xytext=(3, -8), textcoords="offset points")  # fmt: skip
+                          weight="bold", xytext=(3, -8), textcoords="offset points",
+                          zorder=8)  # fmt: skip
         else:
             axes.plot(x, z, ".", color="#aaaaaa", markersize=3)
 
