@@ -5,7 +5,9 @@ examples and collation are built exactly as ``slhsp train`` builds them, from th
 ``--episodes`` train episodes (all of them segmented and annotated). One epoch of
 :func:`slhsp.training.trainer.fit` (the preset's trainer settings, no progress bar) is timed
 against bare forward/backward/clip/AdamW steps on the same collated batches
-(:func:`slhsp.training.throughput.trainer_overhead`). The skills stage trains on ground-truth
+(:func:`slhsp.training.throughput.trainer_overhead`), ``--repeats`` times after a few
+untimed warm-up steps; the medians are reported (other work on the machine moves single
+runs a lot). The skills stage trains on ground-truth
 segments here (no separator needed) and the prior on targets from an untrained skill encoder:
 the work per step is the same. Units: real timesteps (separator, skills), instructions
 (prior), target tokens (describer).
@@ -19,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import statistics
 import tempfile
 import time
 
@@ -37,7 +40,7 @@ from slhsp.training.stages import (
     skills_job,
 )
 from slhsp.training.synthetic import SPACE, SPEC, synthetic_episodes
-from slhsp.training.throughput import trainer_overhead
+from slhsp.training.throughput import bare_step_rate, trainer_batches, trainer_overhead
 
 
 def main() -> None:
@@ -48,6 +51,7 @@ def main() -> None:
     parser.add_argument("--synthetic", type=int, help="use N synthetic episodes instead")
     parser.add_argument("--episodes", type=int, default=300, help="train episodes to use")
     parser.add_argument("--stages", default="separator,skills,prior,describer")
+    parser.add_argument("--repeats", type=int, default=3, help="timed runs per stage (median)")
     parser.add_argument("--threads", type=int, default=0, help="torch threads (0: default)")
     parser.add_argument("--json", help="also write the figures to this JSON file")
     parser.add_argument("overrides", nargs="*", help="config key=value overrides")
@@ -68,22 +72,43 @@ def main() -> None:
         for name in args.stages.split(","):
             job = _job(run, name)
             started = time.perf_counter()
-            figures = trainer_overhead(
-                job.model, job.loss_fn, job.dataset, job.collate, job.optim, config.trainer,
-                config.seed, lengths=job.lengths, count_units=job.units,
-            )  # fmt: skip
-            figures = {"stage": name, "examples": len(job.dataset), **figures}
-            figures["wall_s"] = time.perf_counter() - started
+            _warm_up(job, config)
+            runs = [_overhead(job, config) for _ in range(args.repeats)]
+            fit_rate = statistics.median(r["trainer_units_per_s"] for r in runs)
+            bare_rate = statistics.median(r["bare_units_per_s"] for r in runs)
+            figures = {
+                "stage": name,
+                "examples": len(job.dataset),
+                "trainer_units_per_s": fit_rate,
+                "bare_units_per_s": bare_rate,
+                "ratio": fit_rate / bare_rate,
+                "ratios": [r["ratio"] for r in runs],
+                "wall_s": time.perf_counter() - started,
+            }
             rows.append(figures)
             print(
                 f"{name:>10}: fit {figures['trainer_units_per_s']:9.1f} units/s, bare "
                 f"{figures['bare_units_per_s']:9.1f} units/s, ratio {figures['ratio']:.3f} "
-                f"({len(job.dataset)} examples, {torch.get_num_threads()} threads)",
+                f"(runs {', '.join(f'{r:.2f}' for r in figures['ratios'])}; "
+                f"{len(job.dataset)} examples, {torch.get_num_threads()} threads)",
                 flush=True,
             )
     if args.json:
         with open(args.json, "w") as handle:
             json.dump(rows, handle, indent=2)
+
+
+def _overhead(job: StageJob, config) -> dict[str, float]:  # type: ignore[no-untyped-def]
+    return trainer_overhead(
+        job.model, job.loss_fn, job.dataset, job.collate, job.optim, config.trainer,
+        config.seed, lengths=job.lengths, count_units=job.units,
+    )  # fmt: skip
+
+
+def _warm_up(job: StageJob, config) -> None:  # type: ignore[no-untyped-def]
+    """A few untimed steps, so one-off start-up costs fall on neither side of the ratio."""
+    batches = trainer_batches(job.dataset, job.collate, job.optim.batch_size, 0, 0, job.lengths)
+    bare_step_rate(job.model, job.loss_fn, batches[:4], job.optim, config.trainer.device)
 
 
 def _job(run, name: str) -> StageJob:  # type: ignore[no-untyped-def]

@@ -15,6 +15,7 @@
 from __future__ import annotations
 
 import torch
+import torch.nn.functional as F
 from torch import Tensor, nn
 
 from slhsp.data.episode import NO_ARGUMENT
@@ -36,11 +37,17 @@ class CategoricalObservationEncoder(nn.Module):
     def forward(self, observations: Tensor) -> Tensor:
         """Pool the filled rows of each observation into one vector."""
         # observations: [..., R, F] int -> [..., D]
-        values = observations.long()
-        rows = self.values(values + self.offsets).sum(-2) + self.rows  # [..., R, D]
-        filled = (values != 0).any(-1, keepdim=True)  # [..., R, 1]
-        count = filled.sum(-2).clamp(min=1)  # [..., 1]
-        mean = (rows * filled).sum(-2) / count
+        *lead, count_rows, features = observations.shape
+        flat = observations.reshape(-1, features).long()  # [N * R, F]
+        filled = (flat != 0).any(-1)  # [N * R]
+        index = filled.nonzero().squeeze(-1)
+        # only filled rows are embedded: sum of their columns' embeddings + the row's embedding
+        picked = F.embedding_bag(flat[index] + self.offsets, self.values.weight, mode="sum")
+        picked = picked + self.rows[index % count_rows]
+        rows = picked.new_zeros(flat.shape[0], picked.shape[-1]).index_copy(0, index, picked)
+        rows = rows.view(*lead, count_rows, -1)  # [..., R, D], zero on empty rows
+        filled = filled.view(*lead, count_rows, 1)
+        mean = rows.sum(-2) / filled.sum(-2).clamp(min=1)
         peak = rows.masked_fill(~filled, float("-inf")).amax(-2)
         peak = torch.where(filled.any(-2), peak, torch.zeros_like(peak))
         return self.project(torch.cat([mean, peak], dim=-1))

@@ -90,15 +90,19 @@ class Spaces:
 
 
 def environment_spaces(env: str) -> Spaces:
-    """The spaces an environment package declares (``OBSERVATION_SPEC``, ``ACTION_SPACE``)."""
-    try:
-        module = importlib.import_module(f"slhsp.envs.{env}")
-        return Spaces(module.OBSERVATION_SPEC, module.ACTION_SPACE)
-    except (ImportError, AttributeError) as error:
-        raise RunError(
-            f"environment {env!r}: slhsp.envs.{env} must export OBSERVATION_SPEC and "
-            f"ACTION_SPACE ({error})"
-        ) from error
+    """The spaces an environment declares (``OBSERVATION_SPEC``, ``ACTION_SPACE``), found in
+    ``slhsp.envs.<env>`` or ``slhsp.envs.<env>.env``."""
+    for name in (f"slhsp.envs.{env}", f"slhsp.envs.{env}.env"):
+        try:
+            module = importlib.import_module(name)
+        except ImportError:
+            continue
+        if hasattr(module, "OBSERVATION_SPEC") and hasattr(module, "ACTION_SPACE"):
+            return Spaces(module.OBSERVATION_SPEC, module.ACTION_SPACE)
+    raise RunError(
+        f"environment {env!r}: slhsp.envs.{env} (or its env module) must define "
+        "OBSERVATION_SPEC and ACTION_SPACE"
+    )
 
 
 def write_json(path: Path, value: Any) -> None:

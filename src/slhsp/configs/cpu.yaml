@@ -1,0 +1,51 @@
+# cpu: the whole pipeline on symbolic ALFRED train (10 % annotations) in under an hour on 2 cores.
+data:
+  env: alfred
+  train: data/alfred/train.npz
+  valid:
+    valid_seen: data/alfred/valid_seen.npz
+    valid_unseen: data/alfred/valid_unseen.npz
+  seg_percent: 10
+  ann_percent: 10
+model:
+  d_model: 128
+  n_layers: 2
+  n_heads: 4
+  d_ff: 256
+  dropout: 0.1
+  z_dim: 32
+  max_text_tokens: 48
+  vocab_size: 2000
+separator:
+  epochs: 8
+  batch_size: 16
+  lr: 0.001
+  lr_final: 0.0001
+  decay_epoch: 6
+skills:
+  epochs: 8
+  batch_size: 16
+  lr: 0.001
+  lr_final: 0.0001
+  decay_epoch: 6
+  beta: 0.01
+prior:
+  epochs: 20
+  batch_size: 64
+  lr: 0.001
+  lr_final: 0.0001
+  decay_epoch: 15
+describer:
+  epochs: 8
+  batch_size: 32
+  lr: 0.001
+  lr_final: 0.0001
+  decay_epoch: 6
+  d_model: 128
+  n_layers: 2
+  n_heads: 4
+  d_ff: 256
+  max_new_tokens: 32
+trainer:
+  checkpoint_every: 500
+  log_every: 50
