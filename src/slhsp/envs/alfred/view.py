@@ -166,7 +166,7 @@ def compute_view(state: State) -> View:
         & (m_distance <= MOVABLE_VIEW_RANGE)
         & (m_pitch <= VIEW_HALF_ANGLE)
     )
-    seen = np.flatnonzero(m_seen)
+    seen = m_seen.nonzero()[0]
     index = np.concatenate((s_index, candidates[seen]))
     distance = np.concatenate((s_distance, m_distance[seen]))
     angle = np.concatenate((s_angle, m_angle[seen]))
@@ -174,7 +174,7 @@ def compute_view(state: State) -> View:
     pitch -= horizon
     reach = np.concatenate((s_reach, m_reach[seen]))
 
-    reach_order = np.flatnonzero(reach)
+    reach_order = reach.nonzero()[0]
     if reach_order.size > 1:
         # interactions try the aimed object first, then the one nearest the view centre
         priority = np.hypot(angle[reach_order], pitch[reach_order])
