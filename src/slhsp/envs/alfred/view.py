@@ -195,8 +195,9 @@ def compute_view(state: State) -> View:
     classes = state.classes
     body[:, 0] = classes[rows] + 1
     body[:, 1] = np.minimum(row_distance * (1.0 / GRID), DISTANCE_BINS - 1)
-    # |angle| <= 80 for everything seen, so its bin needs no clipping
-    body[:, 2] = np.rint(row_angle * 0.1) + _HALF_ANGLE_BIN
+    # objects in reach from an expert's interaction pose can lie beyond +-90 degrees: clip
+    angle_bin = np.clip(np.rint(row_angle * 0.1), -_HALF_ANGLE_BIN, _HALF_ANGLE_BIN)
+    body[:, 2] = angle_bin + _HALF_ANGLE_BIN
     pitch_bin = np.rint(pitch[keep] * 0.1)
     np.minimum(pitch_bin, _HALF_PITCH_BIN, out=pitch_bin)
     np.maximum(pitch_bin, -_HALF_PITCH_BIN, out=pitch_bin)
