@@ -101,12 +101,14 @@ def infer_parents(
         ):
             parents[target] = next(reversed(opened))
 
-    for i in range(scene.num_static, count):
-        if parents[i] >= 0:
-            continue
-        parents[i] = _on_movable_receptacle(i, classes, positions, movable_receptacles)
-        if parents[i] < 0:
-            parents[i] = _nearest_content_point(scene, positions[i])
+    unknown = [i for i in range(scene.num_static, count) if parents[i] < 0]
+    if unknown:
+        found = _in_movable_receptacles(unknown, classes, positions, movable_receptacles)
+        rest = [i for i, r in zip(unknown, found, strict=True) if r < 0]
+        for i, r in zip(unknown, found, strict=True):
+            parents[i] = r
+        for i, r in zip(rest, _nearest_content_points(scene, positions[rest]), strict=True):
+            parents[i] = r
     return parents
 
 
@@ -120,25 +122,36 @@ def _first_touches(trial: Trial) -> dict[str, int]:
     return first
 
 
-def _on_movable_receptacle(
-    i: int, classes: Sequence[str], positions: np.ndarray, receptacles: list[int]
-) -> int:
-    if classes[i] in RECEPTACLES:
-        return -1
-    best, best_distance = -1, np.inf
-    for r in receptacles:
-        radius, low, high = MOVABLE_EXTENT.get(classes[r], (0.12, 0.0, 0.25))
-        radius += LONG_EXTRA if classes[i] in LONG_OBJECTS else 0.0
-        offset = positions[i] - positions[r]
-        horizontal = float(np.hypot(offset[0], offset[2]))
-        if horizontal <= radius and low <= offset[1] <= high and horizontal < best_distance:
-            best, best_distance = r, horizontal
-    return best
+def _in_movable_receptacles(
+    objects: list[int], classes: Sequence[str], positions: np.ndarray, receptacles: list[int]
+) -> list[int]:
+    """Rule 3 for many objects at once: the nearest movable receptacle whose extent holds each
+    object (-1 for none)."""
+    if not receptacles:
+        return [-1] * len(objects)
+    extent = np.array([MOVABLE_EXTENT.get(classes[r], (0.12, 0.0, 0.25)) for r in receptacles])
+    extra = np.array([LONG_EXTRA if classes[i] in LONG_OBJECTS else 0.0 for i in objects])
+    offset = positions[objects][:, None, :] - positions[receptacles][None, :, :]  # [O, R, 3]
+    horizontal = np.hypot(offset[..., 0], offset[..., 2])
+    inside = (
+        (horizontal <= extent[None, :, 0] + extra[:, None])
+        & (offset[..., 1] >= extent[None, :, 1])
+        & (offset[..., 1] <= extent[None, :, 2])
+        & (np.array(objects)[:, None] != np.array(receptacles)[None, :])
+    )
+    inside &= np.array([classes[i] not in RECEPTACLES for i in objects])[:, None]
+    horizontal = np.where(inside, horizontal, np.inf)
+    best = horizontal.argmin(axis=1)
+    return [receptacles[int(b)] if inside[k, b] else -1 for k, b in enumerate(best)]
 
 
-def _nearest_content_point(scene: Scene, position: np.ndarray) -> int:
-    if scene.content_positions.shape[0] == 0:
-        return -1
-    distance = np.linalg.norm(scene.content_positions - position, axis=1)
-    best = int(distance.argmin())
-    return int(scene.content_receptacles[best]) if distance[best] <= CONTENT_POINT_RADIUS else -1
+def _nearest_content_points(scene: Scene, positions: np.ndarray) -> list[int]:
+    """Rule 4 for many positions: the receptacle of the nearest content point within 0.5 m."""
+    if scene.content_positions.shape[0] == 0 or positions.shape[0] == 0:
+        return [-1] * positions.shape[0]
+    distance = np.linalg.norm(positions[:, None, :] - scene.content_positions[None], axis=2)
+    best = distance.argmin(axis=1)
+    close = distance[np.arange(len(best)), best] <= CONTENT_POINT_RADIUS
+    return [
+        int(scene.content_receptacles[b]) if ok else -1 for b, ok in zip(best, close, strict=True)
+    ]
