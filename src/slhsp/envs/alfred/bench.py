@@ -7,6 +7,8 @@ Measures, in this process unless said otherwise:
 - ``steps_per_s``: random actions (uniform over the 13 actions, object class uniform over the
   116 classes) through ``AlfredEnv.step`` with ALFRED's limits, one trial of every floor plan,
   resets after Stop or a limit included in the time;
+- ``uncached_steps_per_s``: the same with the per-pose view cache emptied before every step
+  (the worst case: no pose ever revisited);
 - ``cold_view_us``: one view computed from scratch (the per-pose view cache bypassed), median;
 - ``lockstep_steps_per_s``: ``lockstep_envs`` environments sharing one library, stepped in
   lockstep (as online evaluation does);
@@ -52,8 +54,11 @@ def one_trial_per_floor_plan(library: SceneLibrary) -> list[TrialRef]:
     return [chosen[n] for n in sorted(chosen)]
 
 
-def random_steps(env: AlfredEnv, refs: list[TrialRef], steps: int, seed: int) -> dict[str, float]:
-    """Time ``steps`` uniform random actions spread over ``refs``."""
+def random_steps(
+    env: AlfredEnv, refs: list[TrialRef], steps: int, seed: int, cached: bool = True
+) -> dict[str, float]:
+    """Time ``steps`` uniform random actions spread over ``refs`` (with ``cached=False`` every
+    step computes its view from scratch, as if no pose were ever revisited)."""
     rng = np.random.default_rng(seed)
     actions = rng.integers(len(ACTIONS), size=steps)
     arguments = rng.integers(NUM_CLASSES, size=steps)
@@ -64,6 +69,8 @@ def random_steps(env: AlfredEnv, refs: list[TrialRef], steps: int, seed: int) ->
         if t % per_trial == 0:
             env.reset_trial(refs[(t // per_trial) % len(refs)])
             resets += 1
+        if not cached:
+            env.state.forget_views()
         if env.step(int(actions[t]), int(arguments[t])).done:
             env.reset_trial(env.trial.ref)
             resets += 1
@@ -132,6 +139,8 @@ def bench(
     result["rss_mb_scenes_loaded"] = round(rss_mb(), 1)
     env = AlfredEnv(library)
     result.update(random_steps(env, refs, steps, seed))
+    uncached = random_steps(env, refs, max(1, steps // 4), seed + 1, cached=False)
+    result["uncached_steps_per_s"] = uncached["steps_per_s"]
     result["cold_view_us"] = cold_view_us(env, refs, 2000, seed)
     result["lockstep"] = lockstep(
         library, refs, lockstep_envs, max(1, 20_000 // lockstep_envs), seed

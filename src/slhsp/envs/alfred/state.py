@@ -183,6 +183,10 @@ class State:
         self.flags[:, NONEMPTY] = np.bincount(inside, minlength=count)[:count] > 0
         return hidden, carried
 
+    def forget_views(self) -> None:
+        """Drop the cached views (for measuring the uncached cost)."""
+        self._views, self._views_version, self._shared_views = {}, -1, None
+
     def contents(self, container: int) -> list[int]:
         """Every object inside ``container``, at any depth."""
         found: list[int] = []
