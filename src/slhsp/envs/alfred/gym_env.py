@@ -24,7 +24,7 @@ from gymnasium import spaces
 from slhsp.envs.alfred.actions import ACTIONS, INTERACTIONS, STOP
 from slhsp.envs.alfred.env import OBSERVATION_SPEC, AlfredEnv
 from slhsp.envs.alfred.objects import NUM_CLASSES
-from slhsp.envs.alfred.paths import check_split
+from slhsp.envs.alfred.paths import PLAN_SPLITS, check_split
 from slhsp.envs.alfred.scene import SceneLibrary
 
 ENV_ID = "slhsp/AlfredSym-v0"
@@ -44,7 +44,9 @@ class AlfredSymEnv(gymnasium.Env):
         render_mode: str | None = None,
         library: SceneLibrary | None = None,
     ) -> None:
-        self.split = check_split(split)
+        if check_split(split) not in PLAN_SPLITS:
+            raise ValueError(f"split {split!r} has no tasks to run (test trials have no plan)")
+        self.split = split
         self.library = library if library is not None else SceneLibrary(alfred_root)
         self.env = AlfredEnv(self.library, max_steps=max_steps, max_failures=max_failures)
         self.render_mode = render_mode
@@ -62,6 +64,8 @@ class AlfredSymEnv(gymnasium.Env):
         super().reset(seed=seed)
         options = options or {}
         refs = self.library.refs(self.split)
+        if not refs:
+            raise ValueError(f"{self.library.root}: split {self.split} has no trials")
         if "trial" in options:
             ref = self.library.find(self.split, str(options["trial"]))
         else:
