@@ -15,6 +15,7 @@ from slhsp.envs.alfred.fuzz import Fuzzer, FuzzReport, check_invariants, fuzz, m
 from slhsp.envs.alfred.objects import CLASS_ID, NUM_CLASSES
 from slhsp.envs.alfred.paths import TrialRef
 from slhsp.envs.alfred.scene import SceneLibrary
+from slhsp.envs.alfred.view import VOCAB_SIZES
 from tests.envs.alfred.conftest import TOY_TASK, TOY_TRIAL, write_toy_root
 
 TOY = TrialRef("train", TOY_TASK, TOY_TRIAL)
@@ -74,6 +75,7 @@ def test_random_action_sequences_keep_the_invariants(
     for action, argument in actions:
         result = env.step(action, argument)  # never raises
         assert result.observation.shape == (32, 14)
+        assert (result.observation < np.array(VOCAB_SIZES)).all()
         assert check_invariants(env.state) == []
         assert moved_inside(before, env.state) == []
         before = env.state.copy()

@@ -12,6 +12,7 @@ from slhsp.envs.alfred.episodes import build_episodes
 from slhsp.envs.alfred.render import render_trial
 from slhsp.envs.alfred.replay import replay_split
 from slhsp.envs.alfred.scene import SceneLibrary, expert_poses
+from slhsp.envs.alfred.view import VOCAB_SIZES
 
 pytestmark = pytest.mark.alfred
 
@@ -47,6 +48,8 @@ def test_episodes_reset_reproduces_the_recorded_view(
 ) -> None:
     report = build_episodes("valid_unseen", alfred_root, limit=6, progress=False)
     assert len(report.episodes) >= 18 and report.skipped == []
+    for episode in report.episodes:
+        assert (episode.observations < np.array(VOCAB_SIZES)).all()
     env = AlfredEnv(library)
     for episode in report.episodes[::3]:
         assert np.array_equal(env.reset(episode), episode.observations[0])

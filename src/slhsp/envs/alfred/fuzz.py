@@ -8,7 +8,8 @@ The invariants (``check_invariants``), which every reachable state must keep:
   move; a sliceable object and its pieces never exist together;
 - at most one object is held, and the carried objects are exactly the held one and what is in it;
 - contents move with their container (``Fuzzer`` checks across steps that an object's offset
-  from the movable receptacle it is in never changes).
+  from the movable receptacle it is in never changes);
+- every observation value lies in its column's vocabulary (``Fuzzer``).
 
 ``fuzz`` runs random actions on trials of every floor plan and reports any violation or
 exception: actions uniform over the 12 non-Stop actions (Stop with probability 0.005), object
@@ -32,6 +33,9 @@ from slhsp.envs.alfred.objects import IS_MOVABLE, IS_RECEPTACLE, NUM_CLASSES
 from slhsp.envs.alfred.paths import PLAN_SPLITS, TrialRef
 from slhsp.envs.alfred.scene import SceneLibrary
 from slhsp.envs.alfred.state import State
+from slhsp.envs.alfred.view import VOCAB_SIZES
+
+_VOCAB = np.array(VOCAB_SIZES)
 
 
 def check_invariants(state: State) -> list[str]:
@@ -193,6 +197,8 @@ class Fuzzer:
                 report.successes += 1
                 report.success_counts[name] = report.success_counts.get(name, 0) + 1
             state = env.state
+            if not (result.observation < _VOCAB).all():
+                report.violations.append(f"{ref.key} after {name}: observation out of its vocab")
             for problem in check_invariants(state):
                 report.violations.append(f"{ref.key} after {name}({argument}): {problem}")
             for problem in moved_inside(before, state):
