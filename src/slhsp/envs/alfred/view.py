@@ -7,8 +7,8 @@ Visibility (what appears in the observation):
   or carried; a static object (furniture, appliances) is seen within 6 m in the horizontal view;
 - any object in reach is seen too.
 
-Reach (what an interaction can act on), the rule that passes 100 % of the expert's
-interactions on the ALFRED data:
+Reach (what an interaction can act on); with it 99.99 % of the expert's train actions succeed
+(the few failures are two containers aimed at from one pose, see ``Scene.aims``):
 
 - movable: within 1.5 m, |horizontal angle| <= 45 and |vertical angle from the camera axis|
   <= 35 (so looking up or down matters); from a pose at which an expert of this floor plan
@@ -29,7 +29,8 @@ col    object rows                     agent row (row 0)
 1      distance bin (0.25 m, 0..23)    camera pitch bin: (horizon + 30) / 15, 0..6
 2      horizontal angle bin (10 deg,   free cells straight ahead, 0..8
        0..18, 9 = straight ahead,
-       higher = to the right)
+       higher = to the right; beyond
+       +-90 in the edge bins)
 3      vertical bin from camera axis   1 if the cell to the left is free + 2 if the one to
        (10 deg, 0..12, 6 = centre,     the right is free
        higher = below)
