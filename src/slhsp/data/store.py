@@ -1,6 +1,6 @@
 """On-disk episode store: one file per split, versioned, written atomically.
 
-A store is a zip archive in NumPy's ``.npz`` layout (read with ``allow_pickle=False``, so
+A store is a deflated zip archive in NumPy's ``.npz`` layout (read with ``allow_pickle=False``, so
 loading never runs pickled code) holding:
 
 - ``header``: UTF-8 JSON with the format name, schema version, environment, observation shape
@@ -74,10 +74,11 @@ def _current_umask() -> int:
 
 
 def _write_archive(stream: BinaryIO, arrays: dict[str, np.ndarray]) -> None:
-    """An ``.npz`` archive with fixed member timestamps, so equal data gives equal bytes."""
-    with zipfile.ZipFile(stream, "w", compression=zipfile.ZIP_STORED, allowZip64=True) as archive:
+    """A deflated ``.npz`` archive with fixed member timestamps: equal data, equal bytes."""
+    with zipfile.ZipFile(stream, "w", allowZip64=True) as archive:
         for name, array in arrays.items():
             member = zipfile.ZipInfo(f"{name}.npy", date_time=_FIXED_TIME)
+            member.compress_type = zipfile.ZIP_DEFLATED
             with archive.open(member, "w", force_zip64=True) as out:
                 np.lib.format.write_array(out, np.ascontiguousarray(array), allow_pickle=False)
 
