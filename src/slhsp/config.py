@@ -129,6 +129,9 @@ class Config(_Section):
     """Everything a run needs; written to the run folder as ``config.yaml``."""
 
     seed: int = Field(0, description="seed of every random choice in the run")
+    method: Literal["slhsp", "seq2seq", "seq2seq2seq", "pseudo_label"] = Field(
+        "slhsp", description="what to train: SLHSP or one of the baselines (paper 4.2)"
+    )
     data: DataConfig = Field(default_factory=DataConfig)
     model: ModelConfig = Field(default_factory=ModelConfig)
     separator: SeparatorConfig = Field(default_factory=SeparatorConfig)
