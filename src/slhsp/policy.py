@@ -11,7 +11,10 @@ experiments and the demo treat them alike:
   object arguments [B] (action -1 for episodes that are done);
 - ``stop(state, episodes)``, ``end_subtask(state, episodes)``,
   ``force_instruction(state, episode, text)``: control from outside (environment limits, a
-  navigator taking over a subtask).
+  navigator taking over a subtask);
+- ``teacher_forced(episodes, instructions)``: the action and argument predicted at every step
+  of expert episodes given the expert history (offline v_exact), each ground-truth subtask
+  conditioned on its plan text, its human instruction, or the describer's prediction.
 
 The method of a run is ``config.method`` in its ``config.yaml``.
 """
@@ -25,6 +28,7 @@ from typing import TYPE_CHECKING, Protocol, runtime_checkable
 import numpy as np
 
 from slhsp.config import AgentConfig, read_run_config
+from slhsp.data.episode import Episode
 from slhsp.envs.base import ActionSpace
 
 if TYPE_CHECKING:
@@ -66,6 +70,15 @@ class Policy(Protocol):
 
     def force_instruction(self, state: AgentState, episode: int, text: str) -> None:
         """Make an episode follow ``text`` from its next step."""
+        ...
+
+    def teacher_forced(
+        self, episodes: Sequence[Episode], instructions: str = "plan"
+    ) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Predicted (actions [T], arguments [T]) per episode under teacher forcing.
+
+        ``instructions``: "plan" (``Subtask.plan_text``), "human" or "describer".
+        """
         ...
 
 
