@@ -212,14 +212,16 @@ class _GymSynthetic(gymnasium.Env):  # type: ignore[misc]
         self.episode, self.env = episode, SyntheticEnv()
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):  # type: ignore[no-untyped-def]
-        return self.env.reset(self.episode), {}
+        return self.env.reset(self.episode), {"goal": self.episode.goal}
 
     def step(self, action):  # type: ignore[no-untyped-def]
-        result = self.env.step(int(action[0]), int(action[1]))
+        argument = int(action[1]) if self.env.action_space.needs_argument(int(action[0])) else -1
+        result = self.env.step(int(action[0]), argument)
         reward = 1.0 if self.env.goal_reached() else 0.0
         return result.observation, reward, result.done, self.env.failures >= 10, {}
 
 
 def test_act_in_gym_runs_one_episode(agent: HierarchicalAgent) -> None:
-    taken, reward, state = act_in_gym(agent, _GymSynthetic(EPISODES[3]), EPISODES[3].goal)
+    taken, reward, state = act_in_gym(agent, _GymSynthetic(EPISODES[3]), seed=0)
     assert taken and state.done[0] and reward >= 0.0
+    assert state.goals == [EPISODES[3].goal]

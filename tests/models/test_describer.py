@@ -23,17 +23,20 @@ def _describer(config: DescriberConfig = SMALL) -> Describer:
     return Describer.build(config, tokenizer)
 
 
-def test_input_joins_goal_and_previous_instructions() -> None:
-    assert describer_input("heat an apple", []) == "goal: heat an apple previous: none"
-    assert describer_input("g", ["a", "b"]) == "goal: g previous: a ; b"
+def test_input_joins_goal_step_last_and_earlier_instructions() -> None:
+    assert describer_input("heat an apple", []) == (
+        "goal: heat an apple step: 1 last: none earlier: none"
+    )
+    assert describer_input("g", ["a", "b", "c"]) == "goal: g step: 4 last: c earlier: a ; b"
+    assert describer_input("g", ["c"], dropped=2) == "goal: g step: 4 last: c earlier: none"
 
 
 def test_long_inputs_drop_the_oldest_instructions_first() -> None:
-    describer = _describer(SMALL.model_copy(update={"max_input_tokens": 24}))
+    describer = _describer(SMALL.model_copy(update={"max_input_tokens": 32}))
     ids = describer.input_ids("heat an apple", PLAN * 3)
     text = describer.tokenizer.decode(ids, skip_special_tokens=True)
-    assert len(ids) <= 24 and text.startswith("goal: heat an apple")
-    assert text.endswith("put the apple in the microwave")
+    assert len(ids) <= 32 and text.startswith("goal: heat an apple step: 10")
+    assert "last: put the apple in the microwave" in text
 
 
 def test_end_of_plan_target_is_its_own_token() -> None:
@@ -75,3 +78,34 @@ def test_missing_pretrained_checkpoint_is_a_clear_error(tmp_path: Path) -> None:
     config = SMALL.model_copy(update={"pretrained": str(tmp_path / "t5-small")})
     with pytest.raises(FileNotFoundError, match="not a local T5 folder"):
         _describer(config)
+
+
+def test_a_local_pretrained_t5_is_fine_tuned_with_its_own_tokenizer(tmp_path: Path) -> None:
+    from tokenizers import Tokenizer, models, pre_tokenizers
+    from tokenizers.trainers import WordLevelTrainer
+    from transformers import PreTrainedTokenizerFast, T5Config, T5ForConditionalGeneration
+
+    words = Tokenizer(models.WordLevel(unk_token="<unk>"))
+    words.pre_tokenizer = pre_tokenizers.Whitespace()
+    words.train_from_iterator(PLAN * 3, WordLevelTrainer(special_tokens=["<pad>", "</s>", "<unk>"]))
+    own = PreTrainedTokenizerFast(
+        tokenizer_object=words, pad_token="<pad>", eos_token="</s>", unk_token="<unk>"
+    )
+    folder = tmp_path / "t5-local"
+    own.save_pretrained(str(folder))
+    t5 = T5Config(
+        vocab_size=len(own), d_model=16, d_kv=8, d_ff=32, num_layers=1, num_heads=2,
+        pad_token_id=0, eos_token_id=1, decoder_start_token_id=0,
+    )  # fmt: skip
+    T5ForConditionalGeneration(t5).save_pretrained(str(folder))
+    describer = _describer(SMALL.model_copy(update={"pretrained": str(folder)}))
+    assert len(describer.tokenizer) == len(own) + 1  # <eop> added
+    assert describer.model.get_input_embeddings().num_embeddings == len(describer.tokenizer)
+    batch = describer.collate_texts(
+        [describer.input_ids("heat an apple", [])], [describer.target_ids(None)]
+    )
+    out = describer.loss(describer(**batch), batch["labels"])
+    assert torch.isfinite(out.total) and int(out.count) == 2
+    describer.save_spec(tmp_path / "spec")
+    again = Describer.from_spec(tmp_path / "spec", SMALL)
+    assert again.end_id == describer.end_id and len(again.tokenizer) == len(describer.tokenizer)

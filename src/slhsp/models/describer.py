@@ -36,10 +36,17 @@ from slhsp.training.trainer import LossOutput
 IGNORE = -100
 
 
-def describer_input(goal: str, previous: Sequence[str]) -> str:
-    """The describer's input text: the goal, then the instructions so far."""
-    done = " ; ".join(previous) if previous else "none"
-    return f"goal: {goal} previous: {done}"
+def describer_input(goal: str, previous: Sequence[str], dropped: int = 0) -> str:
+    """The describer's input text: goal, step number, last instruction, the earlier ones.
+
+    The step number and the last instruction come first, next to the goal, so that a small
+    model trained from scratch need not count or look far back to know where the plan is.
+    ``dropped`` counts the earliest instructions left out of ``previous`` (a long plan).
+    """
+    last = previous[-1] if previous else "none"
+    earlier = " ; ".join(previous[:-1]) if len(previous) > 1 else "none"
+    step = dropped + len(previous) + 1
+    return f"goal: {goal} step: {step} last: {last} earlier: {earlier}"
 
 
 class Describer(nn.Module):
@@ -114,15 +121,16 @@ class Describer(nn.Module):
     def input_ids(self, goal: str, previous: Sequence[str]) -> list[int]:
         """Token ids of the input; the oldest instructions are dropped until it fits."""
         previous = list(previous)
+        dropped = 0
         while True:
-            ids = self.tokenizer(describer_input(goal, previous))["input_ids"]
-            if len(ids) <= self.max_input_tokens or not previous:
+            ids = self.tokenizer(describer_input(goal, previous, dropped))["input_ids"]
+            if len(ids) <= self.max_input_tokens or len(previous) <= 1:
                 return (
                     ids[: self.max_input_tokens - 1] + ids[-1:]
                     if len(ids) > self.max_input_tokens
                     else ids
                 )
-            previous = previous[1:]
+            previous, dropped = previous[1:], dropped + 1
 
     def target_ids(self, instruction: str | None) -> list[int]:
         """Token ids of the target: the instruction, or the end-of-plan token (None)."""

@@ -1,13 +1,15 @@
 """The validation figures each training stage writes to ``metrics.json``.
 
 - separator: boundary precision / recall / F1 on the validation episodes, exact and within one
-  step (``training/segment.py``);
+  step (``training/segment.py``), and the F1 at other thresholds (``f1@0.7``, ...);
 - skill decoder: teacher-forced accuracy on ground-truth segments, each segment decoded with a
   given z (the posterior mean of q, or the prior mean of the segment's instruction), overall and
   per subtask kind; "exact" also needs the right object class on interaction steps;
 - skill prior: KL(q || p) of validation segments;
 - describer: exact match of the predicted next instruction (teacher-forced context: the true
-  previous instructions), of the end-of-plan decision, and of whole free-running plans.
+  previous instructions), overall and per subtask kind (ALFRED's navigation targets are
+  templates, "Go to the X"; the others are free human sentences), of the end-of-plan decision,
+  and of whole free-running plans.
 
 Texts are compared after ``normalize_text`` (case and spacing).
 """
@@ -39,9 +41,10 @@ from slhsp.training.examples import (
     map_batches,
     steps_of,
 )
-from slhsp.training.segment import boundary_scores, predict_ends
+from slhsp.training.segment import boundary_scores, end_probabilities, ends_from_probabilities
 
 GoalIds = Callable[[str], tuple[int, ...]]
+SWEEP = (0.3, 0.5, 0.7, 0.8, 0.9, 0.95)
 
 
 def separator_figures(
@@ -57,14 +60,21 @@ def separator_figures(
         SeparatorExample(**steps_of(e), goal=goal_ids(e.goal), labels=e.boundaries())
         for e in episodes
     ]
-    predicted = predict_ends(separator, examples, threshold, batch_size, device)
+    probabilities = end_probabilities(separator, examples, batch_size, device)
+    predicted = [ends_from_probabilities(p, threshold) for p in probabilities]
     truth = [ends_of(e) for e in episodes]
     exact = boundary_scores(predicted, truth)
     near = boundary_scores(predicted, truth, tolerance=1)
-    figures = {**exact, **{f"{k}_tol1": v for k, v in near.items() if k != "boundaries"}}
+    figures: dict[str, float] = {
+        **exact,
+        **{f"{k}_tol1": v for k, v in near.items() if k != "boundaries"},
+    }
     figures["segments_per_episode"] = float(np.mean([len(p) for p in predicted]))
     figures["true_segments_per_episode"] = float(np.mean([len(t) for t in truth]))
     figures["episodes"] = float(len(episodes))
+    for other in SWEEP:  # how the threshold trades precision for recall
+        ends = [ends_from_probabilities(p, other) for p in probabilities]
+        figures[f"f1@{other}"] = boundary_scores(ends, truth)["f1"]
     return figures
 
 
@@ -215,9 +225,18 @@ def describer_figures(
     for start in range(0, len(queries), batch_size):
         chunk = queries[start : start + batch_size]
         predicted += describer.next_instructions([g for g, _ in chunk], [p for _, p in chunk])
+    kinds = [
+        e.subtasks[j].kind if j < len(e.subtasks) else None
+        for e in episodes
+        for j in range(len(e.subtasks) + 1)
+    ]
     matches = [_same(p, t) for p, t in zip(predicted, targets, strict=True)]
     instruction = [m for m, t in zip(matches, targets, strict=True) if t is not None]
     ending = [m for m, t in zip(matches, targets, strict=True) if t is None]
+    by_kind: dict[str, list[bool]] = defaultdict(list)
+    for match, kind in zip(matches, kinds, strict=True):
+        if kind is not None:
+            by_kind[kind].append(match)
     plans = free_running_plans(describer, [e.goal for e in episodes], batch_size, max_subtasks)
     whole = [
         [normalize_text(p) for p in plan] == [normalize_text(s.plan_text or "") for s in e.subtasks]
@@ -229,6 +248,7 @@ def describer_figures(
         "exact_match_with_end": float(np.mean(matches)) if matches else float("nan"),
         "plan_exact_match": float(np.mean(whole)) if whole else float("nan"),
         "instructions": float(len(instruction)),
+        **{f"exact_match/{kind}": float(np.mean(v)) for kind, v in sorted(by_kind.items())},
     }
 
 
