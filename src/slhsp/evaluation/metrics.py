@@ -30,6 +30,8 @@ class TaskOutcome:
     failures: int = 0
     end_reason: str = ""
     task_type: str = ""
+    instructions: tuple[str, ...] = ()  # the plan the agent followed (its instructions)
+    navigator_steps: int = 0  # steps taken by the navigator (+nav), included in ``steps``
 
 
 @dataclass(frozen=True)
@@ -42,6 +44,9 @@ class SubtaskOutcome:
     success: bool
     steps: int
     expert_steps: int
+    failures: int = 0
+    end_reason: str = ""
+    navigator_steps: int = 0  # steps taken by the navigator (+nav), included in ``steps``
 
 
 @dataclass(frozen=True)
@@ -68,6 +73,7 @@ def task_metrics(outcomes: Sequence[TaskOutcome]) -> dict[str, float]:
     weighted = sum(path_length_weight(o.expert_steps, o.steps) for o in successes)
     return {
         "episodes": len(outcomes),
+        "successes": len(successes),
         "v_task": 100.0 * len(successes) / len(outcomes),
         "v_task_plw": 100.0 * weighted / len(outcomes),
         "mean_steps": sum(o.steps for o in outcomes) / len(outcomes),
@@ -80,6 +86,14 @@ def task_metrics_by_type(outcomes: Sequence[TaskOutcome]) -> dict[str, dict[str,
     for outcome in outcomes:
         groups[outcome.task_type or "all"].append(outcome)
     return {kind: task_metrics(group) for kind, group in sorted(groups.items())}
+
+
+def end_reasons(outcomes: Iterable[TaskOutcome | SubtaskOutcome]) -> dict[str, int]:
+    """How many episodes ended for each reason (sorted by reason)."""
+    counts: dict[str, int] = defaultdict(int)
+    for outcome in outcomes:
+        counts[outcome.end_reason or "unknown"] += 1
+    return dict(sorted(counts.items()))
 
 
 def subtask_metrics(outcomes: Iterable[SubtaskOutcome]) -> dict[str, float]:
@@ -99,6 +113,7 @@ def subtask_metrics(outcomes: Iterable[SubtaskOutcome]) -> dict[str, float]:
         "v_subtask_mean_over_kinds": sum(per_kind.values()) / len(per_kind),
     }
     result.update({f"kind/{kind}": rate for kind, rate in sorted(per_kind.items())})
+    result.update({f"count/{kind}": count for kind, (_, count) in sorted(totals.items())})
     return result
 
 
@@ -118,4 +133,5 @@ def exact_match_metrics(matches: Iterable[ActionMatch]) -> dict[str, float]:
     result.update(
         {f"kind/{kind}": 100.0 * done / count for kind, (done, count) in sorted(totals.items())}
     )
+    result.update({f"count/{kind}": count for kind, (_, count) in sorted(totals.items())})
     return result

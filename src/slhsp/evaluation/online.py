@@ -1,0 +1,214 @@
+"""Online evaluation of any Policy: whole tasks (``v_task``, PLW) and subtasks (``v_subtask``).
+
+Both run one lockstep batch: every step makes one batched ``policy.act`` call for all running
+episodes, then steps each environment.
+
+Tasks (as ALFRED's own evaluation). Each environment is reset to its episode's task and the
+full agent acts from the goal. An episode ends when the environment reports done (ALFRED: a
+successful Stop, 1000 steps or 10 failed actions; BabyAI: the mission's verdict or its step
+limit), when the agent ends it (its end of plan counts as Stop), or at the environment's
+``max_steps`` / ``max_failures``. End reasons: ``env_done``, ``max_steps``, ``max_failures``,
+or ``policy:<the policy's reason>`` (``policy:end_of_plan``, ...). Success is
+``env.goal_reached()`` at that moment: an ALFRED episode is *not* ended early because the goal
+holds. The path length is every action taken (failed ones too).
+
+Subtasks (Eq. 11, as ALFRED's subgoal evaluation). For subtask j of an episode the environment
+replays the expert's steps before it (``env.replay``), arms the subtask's check
+(``env.start_subtask``), and the policy runs in low-level mode with the subtask's plan text and
+the expert prefix as its history. The subtask succeeds when ``env.subtask_done()`` holds after
+a step (end reason ``condition_met``; it then ends at once); it fails when the policy ends it
+first (``policy:<reason>``), after ``max_subtask_steps`` steps, or at the environment's limits.
+
+With ``navigate=True`` (+nav) a rule-based navigator executes navigation instructions
+(:mod:`slhsp.evaluation.navigation`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from slhsp.agent import Prefix
+from slhsp.data.episode import Episode
+from slhsp.envs.base import Environment, StepResult
+from slhsp.evaluation.metrics import SubtaskOutcome, TaskOutcome
+from slhsp.evaluation.navigation import Navigator
+
+MAX_STEPS = "max_steps"
+MAX_FAILURES = "max_failures"
+ENV_DONE = "env_done"
+CONDITION_MET = "condition_met"
+MAX_SUBTASK_STEPS = "max_subtask_steps"
+POLICY = "policy:"
+"""Prefix of the end reasons a policy gives itself (``policy:end_of_plan``, ...)."""
+
+OnDone = Callable[[int], None]
+"""Called with the number of episodes (or subtasks) that just finished."""
+
+
+@dataclass(frozen=True)
+class SubtaskJob:
+    """Subtask ``index`` of ``episode``, to be run after its expert prefix."""
+
+    episode: Episode
+    index: int
+
+
+def subtask_jobs(episodes: Sequence[Episode]) -> list[SubtaskJob]:
+    """Every subtask of every episode, in episode order."""
+    return [SubtaskJob(e, j) for e in episodes for j in range(len(e.subtasks))]
+
+
+def environment_end(env: Environment, result: StepResult) -> str:
+    """Why the environment ends the episode after ``result`` ("" while it goes on)."""
+    if env.steps_taken >= env.max_steps:
+        return MAX_STEPS
+    if env.failures >= env.max_failures:
+        return MAX_FAILURES
+    return ENV_DONE if result.done else ""
+
+
+def task_type(episode: Episode) -> str:
+    """The episode's task type (ALFRED's seven types, BabyAI's level)."""
+    return str(episode.info.get("task_type") or episode.info.get("level") or "")
+
+
+def run_tasks(
+    policy: Any,
+    envs: Sequence[Environment],
+    episodes: Sequence[Episode],
+    navigate: bool = False,
+    on_done: OnDone | None = None,
+) -> list[TaskOutcome]:
+    """The full policy on the tasks of ``episodes`` in one lockstep batch (one env each)."""
+    if len(envs) < len(episodes):
+        raise ValueError(f"{len(envs)} environments for {len(episodes)} episodes")
+    envs = list(envs[: len(episodes)])
+    observations: list[Any] = [env.reset(e) for env, e in zip(envs, episodes, strict=True)]
+    state = policy.start([e.goal for e in episodes])
+    navigator = Navigator(len(episodes)) if navigate else None
+    ends = [""] * len(episodes)
+    reported = np.zeros(len(episodes), dtype=bool)
+    while state.running:
+        actions, arguments = _act(policy, state, observations, envs, navigator)
+        stopped = []
+        for i in np.flatnonzero(actions >= 0):
+            result = envs[i].step(int(actions[i]), int(arguments[i]))
+            observations[i] = result.observation
+            reason = environment_end(envs[i], result)
+            if reason and not ends[i]:
+                ends[i] = reason
+                if not state.done[i]:
+                    stopped.append(int(i))
+        if stopped:
+            policy.stop(state, stopped)
+        _report(state, reported, ends, on_done)
+    return [
+        TaskOutcome(
+            episode_id=e.episode_id,
+            success=bool(env.goal_reached()),
+            steps=env.steps_taken,
+            expert_steps=len(e),
+            failures=env.failures,
+            end_reason=ends[i],
+            task_type=task_type(e),
+            instructions=tuple(state.plans[i]),
+            navigator_steps=int(navigator.steps[i]) if navigator is not None else 0,
+        )
+        for i, (env, e) in enumerate(zip(envs, episodes, strict=True))
+    ]
+
+
+def run_subtasks(
+    policy: Any,
+    envs: Sequence[Environment],
+    jobs: Sequence[SubtaskJob],
+    max_subtask_steps: int,
+    navigate: bool = False,
+    on_done: OnDone | None = None,
+) -> list[SubtaskOutcome]:
+    """Each job's subtask by the low-level policy after its expert prefix, in one batch."""
+    if len(envs) < len(jobs):
+        raise ValueError(f"{len(envs)} environments for {len(jobs)} subtasks")
+    envs = list(envs[: len(jobs)])
+    observations: list[Any] = []
+    for env, job in zip(envs, jobs, strict=True):
+        observations.append(env.replay(job.episode, job.episode.subtasks[job.index].start))
+        env.start_subtask(job.episode, job.index)
+    first_steps = [env.steps_taken for env in envs]
+    first_failures = [env.failures for env in envs]
+    subtasks = [job.episode.subtasks[job.index] for job in jobs]
+    prefixes = [
+        Prefix.of_episode(job.episode, s.start) for job, s in zip(jobs, subtasks, strict=True)
+    ]
+    state = policy.start(
+        [job.episode.goal for job in jobs],
+        instructions=[s.plan_text or "" for s in subtasks],
+        prefixes=prefixes,
+    )
+    navigator = Navigator(len(jobs)) if navigate else None
+    ends = [""] * len(jobs)
+    reported = np.zeros(len(jobs), dtype=bool)
+    while state.running:
+        actions, arguments = _act(policy, state, observations, envs, navigator)
+        stopped = []
+        for i in np.flatnonzero(actions >= 0):
+            env = envs[i]
+            result = env.step(int(actions[i]), int(arguments[i]))
+            observations[i] = result.observation
+            if ends[i]:
+                continue
+            if env.subtask_done():
+                reason = CONDITION_MET
+            elif env.steps_taken - first_steps[i] >= max_subtask_steps:
+                reason = MAX_SUBTASK_STEPS
+            else:
+                reason = environment_end(env, result)
+            if reason:
+                ends[i] = reason
+                if not state.done[i]:
+                    stopped.append(int(i))
+        if stopped:
+            policy.stop(state, stopped)
+        _report(state, reported, ends, on_done)
+    return [
+        SubtaskOutcome(
+            episode_id=job.episode.episode_id,
+            index=job.index,
+            kind=subtask.kind,
+            success=bool(env.subtask_done()),
+            steps=env.steps_taken - first_steps[i],
+            expert_steps=subtask.length,
+            failures=env.failures - first_failures[i],
+            end_reason=ends[i],
+            navigator_steps=int(navigator.steps[i]) if navigator is not None else 0,
+        )
+        for i, (env, job, subtask) in enumerate(zip(envs, jobs, subtasks, strict=True))
+    ]
+
+
+def _act(
+    policy: Any,
+    state: Any,
+    observations: list[Any],
+    envs: Sequence[Environment],
+    navigator: Navigator | None,
+) -> tuple[np.ndarray, np.ndarray]:
+    if navigator is None:
+        return policy.act(state, observations)
+    forced, forced_arguments = navigator.forced(policy, state, envs)
+    return policy.act(state, observations, forced, forced_arguments)
+
+
+def _report(state: Any, reported: np.ndarray, ends: list[str], on_done: OnDone | None) -> None:
+    """Record the policy's own end reasons and count newly finished episodes."""
+    newly = [i for i in np.flatnonzero(~reported) if state.done[i]]
+    for i in newly:
+        if not ends[i]:
+            ends[i] = POLICY + (state.reasons[i] or "stopped")
+        reported[i] = True
+    if newly and on_done is not None:
+        on_done(len(newly))

@@ -1,0 +1,182 @@
+"""The files an evaluation writes into ``RUN/eval/``: JSON of every figure, JSONL, Markdown.
+
+``<name>.json`` holds one section per part that was evaluated (``offline``, ``tasks``,
+``subtasks``), each with its figures, counts, seconds and a fingerprint of what produced it
+(run weights, episode store, options), plus the command and seeds. ``<name>.jsonl`` holds one
+line per outcome (``{"section": "tasks", ...}``: each task episode, each subtask, each offline
+episode and instruction source). ``<name>.md`` is the Markdown table that the command prints.
+Every file is written atomically (temporary file + rename); the JSONL is written first, so the
+JSON never names outcomes that are not on disk.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from slhsp.training.checkpoint import atomic_target
+
+SECTIONS = ("offline", "tasks", "subtasks")
+KIND_ORDER = (
+    "GotoLocation",
+    "PickupObject",
+    "PutObject",
+    "CoolObject",
+    "HeatObject",
+    "CleanObject",
+    "SliceObject",
+    "ToggleObject",
+)
+"""ALFRED's subtask kinds in the order of the paper's Table 3; other kinds follow, sorted."""
+
+
+def ordered_kinds(kinds: Iterable[str]) -> list[str]:
+    """Subtask kinds in Table 3's order, unknown kinds after them in alphabetical order."""
+    present = set(kinds)
+    known = [k for k in KIND_ORDER if k in present]
+    return known + sorted(present - set(KIND_ORDER))
+
+
+def kinds_of(metrics: Mapping[str, Any]) -> list[str]:
+    """The kinds named by ``kind/<name>`` keys of a metrics dict."""
+    return ordered_kinds(k.split("/", 1)[1] for k in metrics if k.startswith("kind/"))
+
+
+def write_text(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` atomically."""
+    with atomic_target(path) as temporary:
+        temporary.write_text(text)
+
+
+def write_json(path: Path, value: Any) -> None:
+    """Write JSON (indented, keys in insertion order) atomically."""
+    write_text(path, json.dumps(value, indent=2) + "\n")
+
+
+def write_jsonl(path: Path, rows: Iterable[Mapping[str, Any]]) -> None:
+    """Write one JSON object per line atomically."""
+    write_text(path, "".join(json.dumps(row) + "\n" for row in rows))
+
+
+def read_jsonl(path: Path) -> list[dict[str, Any]]:
+    """The rows of a JSONL file ([] when it does not exist)."""
+    if not path.is_file():
+        return []
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
+def _number(value: Any, digits: int = 1) -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "-"
+    if isinstance(value, float):
+        return f"{value:.{digits}f}"
+    return str(value)
+
+
+def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    lines += ["| " + " | ".join(row) + " |" for row in rows]
+    return lines
+
+
+def markdown(report: Mapping[str, Any]) -> str:
+    """The Markdown tables of an evaluation report (the sections it holds)."""
+    title = f"{report['run']} on {report['split']}" + (" (+nav)" if report.get("nav") else "")
+    lines = [f"# Evaluation: {title}", ""]
+    lines.append(
+        f"method `{report.get('method', '?')}`, {report.get('episodes', '?')} episodes of "
+        f"`{report.get('store', '?')}`, run seed {report.get('seed', '?')}"
+    )
+    if report.get("command"):
+        lines.append(f"command: `{report['command']}`")
+    lines.append("")
+    offline = report.get("offline")
+    if offline:
+        lines += _offline_lines(offline)
+    tasks = report.get("tasks")
+    if tasks:
+        lines += _task_lines(tasks, bool(report.get("nav")))
+    subtasks = report.get("subtasks")
+    if subtasks:
+        lines += _subtask_lines(subtasks)
+    return "\n".join(lines).rstrip() + "\n"
+
+
+def _offline_lines(section: Mapping[str, Any]) -> list[str]:
+    sources = section["sources"]
+    kinds = ordered_kinds(k for figures in sources.values() for k in kinds_of(figures))
+    rows = [
+        [source, _number(figures.get("v_exact"))]
+        + [_number(figures.get(f"kind/{k}")) for k in kinds]
+        + [_number(figures.get("steps"))]
+        for source, figures in sources.items()
+    ]
+    return [
+        "## Offline: v_exact (% of expert steps matched under teacher forcing, Eq. 12)",
+        "",
+        *_table(["instructions", "all", *kinds, "steps"], rows),
+        "",
+        f"{section.get('seconds', 0):.1f} s",
+        "",
+    ]
+
+
+def _task_lines(section: Mapping[str, Any], nav: bool) -> list[str]:
+    overall = section["metrics"]
+    header = ["task type", "episodes", "v_task", "PLW", "mean steps"]
+    rows = [
+        ["all", _number(overall.get("episodes")), _number(overall.get("v_task")),
+         _number(overall.get("v_task_plw")), _number(overall.get("mean_steps"))]
+    ]  # fmt: skip
+    for name, figures in section.get("by_type", {}).items():
+        rows.append(
+            [name, _number(figures.get("episodes")), _number(figures.get("v_task")),
+             _number(figures.get("v_task_plw")), _number(figures.get("mean_steps"))]
+        )  # fmt: skip
+    reasons = ", ".join(f"{k} {v}" for k, v in section.get("end_reasons", {}).items())
+    lines = [
+        "## Tasks: v_task (%) and path-length-weighted success (PLW, %)",
+        "",
+        *_table(header, rows),
+        "",
+        f"ended: {reasons}",
+    ]
+    if nav:
+        lines.append(f"navigator steps: {section.get('navigator_share', 0.0):.1f} % of all steps")
+    lines += [_timing(section), ""]
+    return lines
+
+
+def _subtask_lines(section: Mapping[str, Any]) -> list[str]:
+    figures = section["metrics"]
+    kinds = kinds_of(figures)
+    header = [*kinds, "all", "mean over kinds"]
+    rows = [
+        [_number(figures.get(f"kind/{k}")) for k in kinds]
+        + [_number(figures.get("v_subtask")), _number(figures.get("v_subtask_mean_over_kinds"))],
+        [_number(figures.get(f"count/{k}")) for k in kinds]
+        + [_number(figures.get("subtasks")), ""],
+    ]
+    reasons = ", ".join(f"{k} {v}" for k, v in section.get("end_reasons", {}).items())
+    return [
+        "## Subtasks: v_subtask (%, each after its expert prefix, Eq. 11); second row: counts",
+        "",
+        *_table(header, rows),
+        "",
+        f"ended: {reasons}",
+        _timing(section),
+        "",
+    ]
+
+
+def _timing(section: Mapping[str, Any]) -> str:
+    seconds = section.get("seconds", 0.0)
+    count = section.get("count", 0)
+    rate = count / seconds if seconds else float("nan")
+    return (
+        f"{seconds:.1f} s with {section.get('workers', 1)} worker(s), batches of "
+        f"{section.get('batch_size', '?')} ({rate:.1f} per s)"
+    )

@@ -1,0 +1,342 @@
+"""``slhsp evaluate``'s library side: evaluate a run folder on a split and write its reports.
+
+:func:`evaluate_run` finds the split's episode store (the run config's ``data.valid[SPLIT]``,
+``data.train`` for "train", or an explicit store), checks that the run has the networks each
+part needs, then computes the requested parts:
+
+- ``offline``: ``v_exact`` under teacher forcing for each instruction source (plan, human,
+  describer), in this process;
+- ``tasks``: ``v_task`` and PLW of the full agent, online, over worker processes;
+- ``subtasks``: ``v_subtask`` of the low-level policy after each expert prefix, online.
+
+``nav`` runs the online parts as "+nav" (a navigator executes navigation instructions) and
+names the files ``<split>-nav``. Results go to ``RUN/eval/<split>[-nav][-TAG].{json,jsonl,md}``
+(:mod:`slhsp.evaluation.report`). Parts already in that file are kept when their fingerprint
+(run weights and config, store, limit, agent settings) still matches and dropped otherwise;
+requested parts are recomputed unless ``reuse`` is set and their fingerprint matches.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from slhsp.config import AgentConfig, Config, read_run_config
+from slhsp.data.episode import Episode
+from slhsp.data.store import load_episodes
+from slhsp.evaluation import report as files
+from slhsp.evaluation.environments import EnvironmentSpec
+from slhsp.evaluation.metrics import (
+    end_reasons,
+    subtask_metrics,
+    task_metrics,
+    task_metrics_by_type,
+)
+from slhsp.evaluation.offline import OfflineResult, evaluate_offline, policy_teacher_forced
+from slhsp.evaluation.parallel import EpisodeSource, OnlineJob, Outcome, RunPolicy, run_online
+from slhsp.evaluation.teacher_forcing import INSTRUCTION_SOURCES, check_source
+
+Log = Callable[[str], None]
+NEEDED_STAGES = {
+    "offline": ("skills", "prior"),
+    "describer": ("describer",),
+    "tasks": ("separator", "skills", "prior", "describer"),
+    "subtasks": ("separator", "skills", "prior"),
+}
+"""The SLHSP stages each part needs (``describer``: the offline describer source)."""
+
+
+class EvaluationError(ValueError):
+    """The run, split or options cannot be evaluated (the message says why)."""
+
+
+@dataclass(frozen=True)
+class EvaluationOptions:
+    """What to evaluate and how (see :func:`evaluate_run`)."""
+
+    split: str
+    offline: bool = True
+    tasks: bool = True
+    subtasks: bool = True
+    nav: bool = False
+    workers: int = 1
+    limit: int | None = None
+    store: Path | None = None
+    alfred_root: str | None = None
+    batch_size: int = 64
+    reuse: bool = False
+    sources: tuple[str, ...] = INSTRUCTION_SOURCES
+    agent_overrides: dict[str, Any] = field(default_factory=dict)
+    tag: str = ""
+    progress: bool = True
+
+    @property
+    def name(self) -> str:
+        """Base name of the result files."""
+        return self.split + ("-nav" if self.nav else "") + (f"-{self.tag}" if self.tag else "")
+
+    def parts(self) -> list[str]:
+        """The requested sections, in report order."""
+        wanted = {"offline": self.offline, "tasks": self.tasks, "subtasks": self.subtasks}
+        return [part for part in files.SECTIONS if wanted[part]]
+
+
+def split_store(run_dir: Path, config: Config, split: str, store: Path | None = None) -> Path:
+    """The episode store of ``split``: ``store`` if given, else the run config's."""
+    if store is not None:
+        path = Path(store)
+        if not path.is_file():
+            raise EvaluationError(f"--store {path}: no such episode store")
+        return path
+    known = {"train": config.data.train, **config.data.valid}
+    given = known.get(split)
+    if not given:
+        names = ", ".join(name for name, value in known.items() if value) or "none"
+        raise EvaluationError(
+            f"unknown split {split!r} for {run_dir}: its config.yaml names {names} "
+            "(data.train, data.valid); pass --store PATH for another store"
+        )
+    relative = Path(given)
+    candidates = [relative] if relative.is_absolute() else [
+        Path.cwd() / relative, run_dir / relative, run_dir.parent / relative,
+        run_dir.parent.parent / relative,
+    ]  # fmt: skip
+    for candidate in candidates:
+        if candidate.is_file():
+            return candidate
+    raise EvaluationError(
+        f"split {split!r}: episode store {given} (from {run_dir / 'config.yaml'}) not found "
+        f"(looked in {', '.join(str(c.parent) for c in candidates)}); pass --store PATH"
+    )
+
+
+def check_networks(
+    run_dir: Path, method: str, parts: Sequence[str], sources: Sequence[str]
+) -> None:
+    """Raise EvaluationError naming the first SLHSP stage a requested part lacks."""
+    if method != "slhsp":
+        return  # baselines: their loader reports what is missing
+    from slhsp.training.trainer import stage_done
+
+    for part in parts:
+        needed = list(NEEDED_STAGES[part])
+        if part == "offline" and "describer" in sources:
+            needed += NEEDED_STAGES["describer"]
+        for stage in needed:
+            if not stage_done(run_dir, stage):
+                raise EvaluationError(
+                    f"{run_dir}: the {part} evaluation needs the trained {stage!r} network, "
+                    f"which is not finished there; run `slhsp train --out {run_dir} --stage "
+                    f"{stage} ...` first, or choose other parts (--offline/--online/--subtasks)"
+                )
+
+
+def fingerprint(run_dir: Path, store: Path, options: EvaluationOptions, part: str) -> dict:
+    """What a section's figures depend on: weights, config, store, limit and settings."""
+    weights = {
+        path.parent.name: [path.stat().st_size, path.stat().st_mtime_ns]
+        for path in sorted(run_dir.glob("*/model.safetensors"))
+    }
+    stat = store.stat()
+    record: dict[str, Any] = {
+        "config_sha1": hashlib.sha1((run_dir / "config.yaml").read_bytes()).hexdigest(),
+        "weights": weights,
+        "store": [str(store.resolve()), stat.st_size, stat.st_mtime_ns],
+        "limit": options.limit,
+    }
+    if part == "offline":
+        record["sources"] = list(options.sources)
+    else:
+        record["nav"] = options.nav
+        record["agent_overrides"] = dict(sorted(options.agent_overrides.items()))
+    return record
+
+
+def evaluate_run(
+    run_dir: str | Path,
+    options: EvaluationOptions,
+    command: str = "",
+    log: Log | None = None,
+) -> dict[str, Any]:
+    """Evaluate a run folder on a split, write ``RUN/eval/<name>.*`` and return the report."""
+    say = log or (lambda line: None)
+    run_dir = Path(run_dir)
+    if not (run_dir / "config.yaml").is_file():
+        raise EvaluationError(f"{run_dir}: not a run folder (no config.yaml)")
+    config = read_run_config(run_dir / "config.yaml")
+    for source in options.sources:
+        check_source(source)
+    parts = options.parts()
+    if not parts:
+        raise EvaluationError("nothing to evaluate: choose --offline, --online and/or --subtasks")
+    if options.workers < 1 or options.batch_size < 1:
+        raise EvaluationError("--workers and --batch-size must be at least 1")
+    store = split_store(run_dir, config, options.split, options.store)
+    check_networks(run_dir, config.method, parts, options.sources)
+    agent = _agent_config(config, options.agent_overrides)
+    environment = EnvironmentSpec(config.data.env, options.alfred_root)
+    if "tasks" in parts or "subtasks" in parts:
+        environment.check()
+    out = run_dir / "eval"
+    json_path, jsonl_path = out / f"{options.name}.json", out / f"{options.name}.jsonl"
+    previous = _read_previous(json_path)
+    rows = files.read_jsonl(jsonl_path)
+    episodes = load_episodes(store)[: options.limit]
+    if not episodes:
+        raise EvaluationError(f"{store}: no episodes to evaluate")
+    report: dict[str, Any] = {
+        "run": str(run_dir),
+        "method": config.method,
+        "split": options.split,
+        "store": str(store),
+        "env": config.data.env,
+        "nav": options.nav,
+        "episodes": len(episodes),
+        "limit": options.limit,
+        "seed": config.seed,
+        "agent": agent.model_dump(),
+        "command": command,
+        "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        "outcomes": jsonl_path.name,
+    }
+    kept_rows: list[dict[str, Any]] = []
+    for part in files.SECTIONS:
+        current = fingerprint(run_dir, store, options, part)
+        old = previous.get(part)
+        fresh = old is not None and old.get("fingerprint") == current
+        if part not in parts or (options.reuse and fresh):
+            if fresh:
+                report[part] = old
+                kept_rows += [r for r in rows if r.get("section") == part]
+                say(f"{part}: kept from {json_path}" if part not in parts else f"{part}: reused")
+            elif old is not None:
+                say(f"{part}: dropped from {json_path} (computed from other weights or data)")
+            continue
+        if old is not None:
+            say(f"{part}: recomputing (pass --reuse to keep matching results)")
+        section, new_rows = _compute(
+            part, run_dir, config, store, episodes, options, agent, environment, say
+        )
+        section["fingerprint"] = current
+        report[part] = section
+        kept_rows += new_rows
+    files.write_jsonl(jsonl_path, kept_rows)
+    files.write_json(json_path, report)
+    files.write_text(out / f"{options.name}.md", files.markdown(report))
+    return report
+
+
+def _agent_config(config: Config, overrides: dict[str, Any]) -> AgentConfig:
+    try:
+        return AgentConfig.model_validate({**config.agent.model_dump(), **overrides})
+    except ValueError as error:
+        raise EvaluationError(f"agent overrides {overrides}: {error}") from error
+
+
+def _read_previous(path: Path) -> dict[str, Any]:
+    if not path.is_file():
+        return {}
+    try:
+        value = json.loads(path.read_text())
+    except json.JSONDecodeError:
+        return {}
+    return value if isinstance(value, dict) else {}
+
+
+def _compute(
+    part: str,
+    run_dir: Path,
+    config: Config,
+    store: Path,
+    episodes: list[Episode],
+    options: EvaluationOptions,
+    agent: AgentConfig,
+    environment: EnvironmentSpec,
+    say: Log,
+) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+    if part == "offline":
+        return _offline(run_dir, config, episodes, options, say)
+    started = time.perf_counter()
+    job = OnlineJob(
+        part,  # type: ignore[arg-type]
+        navigate=options.nav,
+        batch_size=options.batch_size,
+        max_subtask_steps=agent.max_subtask_steps,
+        seed=config.seed,
+    )
+    make_policy = RunPolicy(str(run_dir), with_planner=part == "tasks", agent=agent)
+    source = EpisodeSource(store=store.resolve(), limit=options.limit)
+    outcomes = run_online(
+        make_policy, environment.make, source, job, options.workers, options.progress
+    )
+    seconds = time.perf_counter() - started
+    section: dict[str, Any] = {
+        "seconds": round(seconds, 2),
+        "workers": options.workers,
+        "batch_size": options.batch_size,
+        "count": len(outcomes),
+        "end_reasons": end_reasons(outcomes),
+    }
+    if part == "tasks":
+        section["metrics"] = task_metrics(outcomes)  # type: ignore[arg-type]
+        section["by_type"] = task_metrics_by_type(outcomes)  # type: ignore[arg-type]
+        steps = sum(o.steps for o in outcomes)
+        forced = sum(o.navigator_steps for o in outcomes)
+        section["navigator_share"] = 100.0 * forced / steps if steps else 0.0
+        summary = f"v_task {section['metrics'].get('v_task', 0):.2f} %"
+    else:
+        section["metrics"] = subtask_metrics(outcomes)  # type: ignore[arg-type]
+        summary = f"v_subtask {section['metrics'].get('v_subtask', 0):.2f} %"
+    say(f"{part}{' +nav' if options.nav else ''}: {summary} ({len(outcomes)} in {seconds:.1f} s)")
+    return section, [_outcome_row(part, o) for o in outcomes]
+
+
+def _outcome_row(part: str, outcome: Outcome) -> dict[str, Any]:
+    row = {"section": part, **asdict(outcome)}
+    if "instructions" in row:
+        row["instructions"] = list(row["instructions"])
+    return row
+
+
+def _offline(
+    run_dir: Path, config: Config, episodes: list[Episode], options: EvaluationOptions, say: Log
+) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+    started = time.perf_counter()
+    predict = _offline_predictor(run_dir, config, options.sources)
+    results = evaluate_offline(predict, episodes, options.sources, say)
+    section = {
+        "sources": {r.source: r.metrics for r in results},
+        "seconds_by_source": {r.source: round(r.seconds, 2) for r in results},
+        "seconds": round(time.perf_counter() - started, 2),
+    }
+    return section, [row for r in results for row in _offline_rows(r, episodes)]
+
+
+def _offline_predictor(run_dir: Path, config: Config, sources: Sequence[str]) -> Any:
+    if config.method == "slhsp":
+        from slhsp.evaluation.teacher_forcing import slhsp_teacher_forced
+        from slhsp.training.run import load_models
+
+        stages = ("skills", "prior") + (("describer",) if "describer" in sources else ())
+        models = load_models(run_dir, "cpu", stages)
+        return lambda episodes, source: slhsp_teacher_forced(models, episodes, source)
+    from slhsp.policy import load_policy
+
+    return policy_teacher_forced(load_policy(run_dir, "cpu"))
+
+
+def _offline_rows(result: OfflineResult, episodes: list[Episode]) -> list[dict[str, Any]]:
+    return [
+        {
+            "section": "offline",
+            "source": result.source,
+            "episode_id": episode.episode_id,
+            "matches": [[m.kind, m.matches, m.total] for m in matches],
+        }
+        for episode, matches in zip(episodes, result.matches, strict=True)
+    ]

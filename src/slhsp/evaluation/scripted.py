@@ -1,0 +1,304 @@
+"""Two scripted policies that bound any learned one: the expert replayed, and random actions.
+
+Both satisfy the Policy contract (``slhsp.policy``), so they run through exactly the code that
+evaluates SLHSP and the baselines. They check an environment and the evaluation itself: the
+expert must reach every goal and subtask and match every action (100 %), random actions must
+score low.
+
+- :class:`ExpertPolicy` knows the expert episodes. It identifies each started episode by its
+  goal (and the expert prefix, in low-level mode), narrowed by the observations it is shown,
+  and takes the expert's next action; it plans the expert's plan texts and ends at the end of
+  the expert's trajectory (or subtask, in low-level mode).
+- :class:`RandomPolicy` takes uniformly random actions (and object classes for interactions),
+  seeded by its seed and the goals of the batch (so a batch acts the same in any process),
+  and ends after ``max_steps`` steps (``max_subtask_steps`` in low-level mode).
+"""
+
+from __future__ import annotations
+
+import zlib
+from collections import defaultdict
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from slhsp.agent import (
+    END_OF_PLAN,
+    MAX_SUBTASK_STEPS,
+    RUNNING,
+    STOPPED,
+    SUBTASK_DONE,
+    AgentState,
+    Prefix,
+)
+from slhsp.data.episode import NO_ARGUMENT, Episode
+from slhsp.envs.base import ActionSpace
+
+
+@dataclass
+class ScriptedState(AgentState):
+    """An ``AgentState`` with what a scripted policy tracks per episode."""
+
+    candidates: list[list[Episode]] = field(default_factory=list)
+    positions: list[int] = field(default_factory=list)  # next expert step
+    last_steps: list[int] = field(default_factory=list)  # last step to take
+    rng: np.random.Generator | None = None
+
+
+def _new_state(
+    goals: Sequence[str], instructions: Sequence[str] | None, prefixes: Sequence[Prefix | None]
+) -> ScriptedState:
+    count = len(goals)
+    state = ScriptedState(
+        goals=list(goals),
+        low_level=instructions is not None,
+        done=np.zeros(count, dtype=bool),
+        reasons=[RUNNING] * count,
+        instructions=[None] * count,
+        plans=[list(p.instructions) if p is not None else [] for p in prefixes],
+        steps=np.asarray([len(p) if p is not None else 0 for p in prefixes], dtype=np.int64),
+        subtask_steps=np.zeros(count, dtype=np.int64),
+        end_probability=np.zeros(count, dtype=np.float32),
+        subtask_ended=np.zeros(count, dtype=bool),
+    )
+    if instructions is not None:
+        for i, text in enumerate(instructions):
+            state.plans[i].append(text)
+            state.instructions[i] = text
+    return state
+
+
+class _Scripted:
+    """Control calls shared by the scripted policies."""
+
+    space: ActionSpace
+
+    def stop(self, state: AgentState, episodes: Sequence[int], reason: str = STOPPED) -> None:
+        """Mark episodes as finished by the caller."""
+        for i in episodes:
+            if not state.done[i]:
+                state.done[i], state.reasons[i] = True, reason
+
+    def end_subtask(self, state: AgentState, episodes: Sequence[int]) -> None:
+        """End the current subtask (low-level mode: the episode)."""
+        for i in episodes:
+            if state.done[i]:
+                continue
+            state.subtask_ended[i] = True
+            if state.low_level:
+                state.done[i], state.reasons[i] = True, SUBTASK_DONE
+            else:
+                self._next_subtask(state, i)
+
+    def force_instruction(self, state: AgentState, episode: int, text: str) -> None:
+        """Follow ``text`` from the next step (recorded in the plan)."""
+        state.plans[episode].append(text)
+        state.instructions[episode] = text
+        state.subtask_steps[episode] = 0
+
+    def plan(self, state: AgentState) -> list[str | None]:
+        """The current instruction of every episode."""
+        return list(state.instructions)
+
+    def _next_subtask(self, state: AgentState, i: int) -> None:
+        state.subtask_steps[i] = 0
+
+    def _forced(
+        self,
+        state: AgentState,
+        i: int,
+        forced_actions: Sequence[int] | None,
+        forced_arguments: Sequence[int] | None,
+    ) -> tuple[int, int] | None:
+        if forced_actions is None or forced_actions[i] < 0:
+            return None
+        argument = forced_arguments[i] if forced_arguments is not None else NO_ARGUMENT
+        return int(forced_actions[i]), int(argument)
+
+    def _took(self, state: AgentState, i: int) -> None:
+        state.steps[i] += 1
+        state.subtask_steps[i] += 1
+
+
+class ExpertPolicy(_Scripted):
+    """Replays the expert episodes it was given (see the module docstring)."""
+
+    def __init__(self, episodes: Sequence[Episode], space: ActionSpace) -> None:
+        self.space = space
+        self.by_goal: dict[str, list[Episode]] = defaultdict(list)
+        for episode in episodes:
+            self.by_goal[episode.goal].append(episode)
+
+    def start(
+        self,
+        goals: Sequence[str],
+        instructions: Sequence[str] | None = None,
+        prefixes: Sequence[Prefix | None] | None = None,
+    ) -> ScriptedState:
+        """Begin one episode per goal (low-level mode: one expert subtask after its prefix)."""
+        prefix_list = list(prefixes) if prefixes is not None else [None] * len(goals)
+        state = _new_state(goals, instructions, prefix_list)
+        for goal, prefix in zip(goals, prefix_list, strict=True):
+            known = self.by_goal.get(goal)
+            if not known:
+                raise ValueError(f"ExpertPolicy: no expert episode has the goal {goal!r}")
+            start = len(prefix) if prefix is not None else 0
+            if prefix is not None and start:
+                known = [
+                    e
+                    for e in known
+                    if len(e) > start and np.array_equal(e.actions[:start], prefix.actions)
+                ] or known
+            state.candidates.append(known)
+            state.positions.append(start)
+            last = len(known[0]) - 1
+            if instructions is not None:
+                last = next((s.end for s in known[0].subtasks if s.end >= start), last)
+            state.last_steps.append(last)
+        if instructions is None:
+            for i in range(len(goals)):
+                self._set_instruction(state, i)
+        return state
+
+    def act(
+        self,
+        state: ScriptedState,
+        observations: Sequence[np.ndarray | None] | np.ndarray,
+        forced_actions: Sequence[int] | None = None,
+        forced_arguments: Sequence[int] | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The expert's next action of every running episode (or the forced one)."""
+        count = len(state.goals)
+        actions = np.full(count, -1, dtype=np.int64)
+        arguments = np.full(count, NO_ARGUMENT, dtype=np.int64)
+        state.subtask_ended[:] = False
+        for i in state.running:
+            forced = self._forced(state, i, forced_actions, forced_arguments)
+            if forced is not None:
+                actions[i], arguments[i] = forced
+                self._took(state, i)
+                continue
+            t = state.positions[i]
+            longer = [e for e in state.candidates[i] if len(e) > t] or state.candidates[i]
+            seen = [
+                e for e in longer if np.array_equal(e.observations[t], np.asarray(observations[i]))
+            ]
+            state.candidates[i] = seen or longer
+            expert = state.candidates[i][0]
+            if not state.low_level:
+                state.last_steps[i] = len(expert) - 1
+            actions[i], arguments[i] = int(expert.actions[t]), int(expert.action_args[t])
+            self._took(state, i)
+            state.positions[i] = t + 1
+            if t + 1 > state.last_steps[i]:
+                state.done[i] = True
+                state.reasons[i] = SUBTASK_DONE if state.low_level else END_OF_PLAN
+            elif not state.low_level:
+                self._set_instruction(state, i)
+        return actions, arguments
+
+    def teacher_forced(
+        self, episodes: Sequence[Episode], instructions: str = "plan"
+    ) -> list[tuple[np.ndarray, np.ndarray]]:
+        """The expert's own actions and arguments (whatever conditions them)."""
+        del instructions
+        return [(e.actions.copy(), e.action_args.copy()) for e in episodes]
+
+    def _next_subtask(self, state: AgentState, i: int) -> None:
+        assert isinstance(state, ScriptedState)
+        state.subtask_steps[i] = 0
+        expert = state.candidates[i][0]
+        t = state.positions[i]
+        current = next((s for s in expert.subtasks if s.start <= t <= s.end), None)
+        state.positions[i] = current.end + 1 if current is not None else len(expert)
+        if state.positions[i] > state.last_steps[i]:
+            state.done[i], state.reasons[i] = True, END_OF_PLAN
+            return
+        self._set_instruction(state, i)
+
+    def _set_instruction(self, state: ScriptedState, i: int) -> None:
+        """The plan text of the expert subtask at the episode's next step."""
+        expert = state.candidates[i][0]
+        t = state.positions[i]
+        count = sum(1 for s in expert.subtasks if s.start <= t)
+        while len(state.plans[i]) < count:
+            text = expert.subtasks[len(state.plans[i])].plan_text or ""
+            state.plans[i].append(text)
+            state.instructions[i] = text
+            state.subtask_steps[i] = 0
+
+
+class RandomPolicy(_Scripted):
+    """Uniformly random actions (see the module docstring)."""
+
+    def __init__(
+        self, space: ActionSpace, seed: int = 0, max_steps: int = 100, max_subtask_steps: int = 30
+    ) -> None:
+        self.space = space
+        self.seed = seed
+        self.max_steps = max_steps
+        self.max_subtask_steps = max_subtask_steps
+
+    def start(
+        self,
+        goals: Sequence[str],
+        instructions: Sequence[str] | None = None,
+        prefixes: Sequence[Prefix | None] | None = None,
+    ) -> ScriptedState:
+        """Begin one episode per goal."""
+        prefix_list = list(prefixes) if prefixes is not None else [None] * len(goals)
+        state = _new_state(goals, instructions, prefix_list)
+        state.rng = np.random.default_rng([self.seed, _crc("\n".join(goals))])
+        return state
+
+    def act(
+        self,
+        state: ScriptedState,
+        observations: Sequence[np.ndarray | None] | np.ndarray,
+        forced_actions: Sequence[int] | None = None,
+        forced_arguments: Sequence[int] | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Random actions for every running episode (or the forced ones)."""
+        del observations
+        assert state.rng is not None
+        count = len(state.goals)
+        actions = np.full(count, -1, dtype=np.int64)
+        arguments = np.full(count, NO_ARGUMENT, dtype=np.int64)
+        state.subtask_ended[:] = False
+        limit = self.max_subtask_steps if state.low_level else self.max_steps
+        for i in state.running:
+            forced = self._forced(state, i, forced_actions, forced_arguments)
+            if forced is not None:
+                actions[i], arguments[i] = forced
+                self._took(state, i)
+                continue
+            actions[i] = state.rng.integers(self.space.num_actions)
+            if self.space.needs_argument(int(actions[i])) and self.space.num_arguments:
+                arguments[i] = state.rng.integers(self.space.num_arguments)
+            self._took(state, i)
+            taken = state.subtask_steps[i] if state.low_level else state.steps[i]
+            if taken >= limit:
+                state.done[i] = True
+                state.reasons[i] = MAX_SUBTASK_STEPS if state.low_level else END_OF_PLAN
+        return actions, arguments
+
+    def teacher_forced(
+        self, episodes: Sequence[Episode], instructions: str = "plan"
+    ) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Random predictions at every step (seeded by the episode id)."""
+        del instructions
+        out = []
+        for episode in episodes:
+            rng = np.random.default_rng([self.seed, _crc(episode.episode_id)])
+            actions = rng.integers(self.space.num_actions, size=len(episode))
+            arguments = np.full(len(episode), NO_ARGUMENT, dtype=np.int64)
+            if self.space.num_arguments:
+                takes = np.isin(actions, sorted(self.space.interactions))
+                arguments[takes] = rng.integers(self.space.num_arguments, size=int(takes.sum()))
+            out.append((actions.astype(np.int64), arguments))
+        return out
+
+
+def _crc(text: str) -> int:
+    return zlib.crc32(text.encode("utf-8"))

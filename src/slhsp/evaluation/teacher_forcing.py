@@ -1,0 +1,145 @@
+"""SLHSP's teacher-forced predictions on expert episodes (the input of offline ``v_exact``).
+
+Every ground-truth subtask of an episode gets one skill z: the skill prior's mean for the
+subtask's text, chosen by ``instructions``:
+
+- ``"plan"``: ``Subtask.plan_text`` (the template "Go to the X" for ALFRED navigation, the human
+  sentence otherwise), what the describer is trained to write;
+- ``"human"``: the human step instruction (the plan text where there is none), as in the
+  prior stage's ``z_from_prior_human`` figure;
+- ``"describer"``: the describer's greedy next instruction given the goal and the
+  ground-truth plan texts of the subtasks before it (Eq. 9 with a teacher-forced context).
+  Where the describer ends the plan before a subtask, the agent would not act: that subtask's
+  steps are predicted as action -1 (no match).
+
+The skill decoder then reads the expert's whole history (observations and previous actions)
+in one batched pass per batch of episodes, every step attending to the z of its own subtask,
+and predicts the greedy action and, for interactions, the greedy object class; other actions
+get ``NO_ARGUMENT``. This is the decoder's training-time view, so ``"plan"`` reproduces the
+prior stage's ``z_from_prior_plan`` exact accuracy in ``metrics.json``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import torch
+
+from slhsp.data.batching import pad_sequences
+from slhsp.data.episode import NO_ARGUMENT, Episode
+from slhsp.data.text import encode_texts
+from slhsp.training.examples import SkillExample, collate_skills, ends_of, map_batches, steps_of
+from slhsp.training.run import RunModels
+from slhsp.training.validation import prior_means
+
+INSTRUCTION_SOURCES = ("plan", "human", "describer")
+"""What conditions each ground-truth subtask under teacher forcing."""
+
+Predictions = list[tuple[np.ndarray, np.ndarray]]
+"""Per episode: predicted actions [T] and object arguments [T] (int64)."""
+
+
+def check_source(instructions: str) -> str:
+    """``instructions`` if it names a source, else a ValueError listing them."""
+    if instructions not in INSTRUCTION_SOURCES:
+        raise ValueError(
+            f"unknown instruction source {instructions!r}; choose from "
+            f"{', '.join(INSTRUCTION_SOURCES)}"
+        )
+    return instructions
+
+
+def subtask_texts(
+    models: RunModels,
+    episodes: Sequence[Episode],
+    instructions: str = "plan",
+    batch_size: int = 128,
+) -> list[list[str | None]]:
+    """The text conditioning each ground-truth subtask (None: the describer ended the plan)."""
+    check_source(instructions)
+    for episode in episodes:
+        if not episode.is_segmented:
+            raise ValueError(
+                f"episode {episode.episode_id!r} has no subtasks: teacher-forced evaluation "
+                "needs segmented episodes"
+            )
+    if instructions == "plan":
+        return [[s.plan_text or "" for s in e.subtasks] for e in episodes]
+    if instructions == "human":
+        return [[s.instruction or s.plan_text or "" for s in e.subtasks] for e in episodes]
+    describer = models.describer
+    if describer is None:
+        raise ValueError("instructions='describer' needs the run's trained describer")
+    queries = [
+        (e.goal, [s.plan_text or "" for s in e.subtasks[:j]])
+        for e in episodes
+        for j in range(len(e.subtasks))
+    ]
+    written: list[str | None] = []
+    describer.eval()
+    for start in range(0, len(queries), batch_size):
+        chunk = queries[start : start + batch_size]
+        written += describer.next_instructions([g for g, _ in chunk], [p for _, p in chunk])
+    texts: list[list[str | None]] = []
+    offset = 0
+    for episode in episodes:
+        texts.append(written[offset : offset + len(episode.subtasks)])
+        offset += len(episode.subtasks)
+    return texts
+
+
+def slhsp_teacher_forced(
+    models: RunModels,
+    episodes: Sequence[Episode],
+    instructions: str = "plan",
+    batch_size: int = 32,
+    device: torch.device | str = "cpu",
+) -> Predictions:
+    """Greedy (action, argument) at every step of each episode, the expert history given."""
+    if models.skills is None or models.prior is None:
+        raise ValueError("teacher-forced evaluation needs the run's trained skills and prior")
+    skills, prior = models.skills.eval(), models.prior.eval()
+    texts = subtask_texts(models, episodes, instructions)
+    limit = models.config.model.max_text_tokens
+    flat = [text or "" for row in texts for text in row]
+    unique = sorted(set(flat))
+    ids = [tuple(row) for row in encode_texts(models.tokenizer, unique, limit)]
+    mean_of = dict(zip(unique, prior_means(prior, ids, 256, device), strict=True))
+    skill_means = [np.stack([mean_of[text or ""] for text in row]) for row in texts]
+    examples = [SkillExample(**steps_of(e), ends=ends_of(e)) for e in episodes]
+    takes = torch.zeros(models.spaces.action.num_actions, dtype=torch.bool)
+    takes[sorted(models.spaces.action.interactions)] = True
+    takes = takes.to(device)
+    paired = list(zip(examples, skill_means, strict=True))
+
+    def collate(items: list[tuple[SkillExample, np.ndarray]]) -> dict[str, torch.Tensor]:
+        batch = collate_skills([example for example, _ in items])
+        batch["z"] = pad_sequences([torch.from_numpy(z) for _, z in items], 0.0)
+        return batch
+
+    def run(batch: dict[str, torch.Tensor]) -> Predictions:
+        action_logits, argument_logits = skills.decode(
+            batch["observations"], batch["actions"], batch["arguments"], batch["step_valid"],
+            batch["z"], batch["segments"],
+        )  # fmt: skip
+        actions = action_logits.argmax(-1)
+        if argument_logits is None:
+            arguments = torch.full_like(actions, NO_ARGUMENT)
+        else:
+            arguments = torch.where(takes[actions], argument_logits.argmax(-1), NO_ARGUMENT)
+        lengths = batch["step_valid"].sum(1).tolist()
+        actions_np, arguments_np = actions.cpu().numpy(), arguments.cpu().numpy()
+        return [
+            (actions_np[i, :n].copy(), arguments_np[i, :n].copy()) for i, n in enumerate(lengths)
+        ]
+
+    predictions: Predictions = map_batches(
+        paired, collate, run, batch_size, device, [len(e) for e in episodes]
+    )
+    for (actions, arguments), episode, row in zip(predictions, episodes, texts, strict=True):
+        for subtask, text in zip(episode.subtasks, row, strict=True):
+            if text is None:  # the describer ended the plan: the agent would not act here
+                actions[subtask.start : subtask.end + 1] = -1
+                arguments[subtask.start : subtask.end + 1] = NO_ARGUMENT
+    return [(a.astype(np.int64), g.astype(np.int64)) for a, g in predictions]
