@@ -17,7 +17,8 @@ replays the expert's steps before it (``env.replay``), arms the subtask's check
 (``env.start_subtask``), and the policy runs in low-level mode with the subtask's plan text and
 the expert prefix as its history. The subtask succeeds when ``env.subtask_done()`` holds after
 a step (end reason ``condition_met``; it then ends at once); it fails when the policy ends it
-first (``policy:<reason>``), after ``max_subtask_steps`` steps, or at the environment's limits.
+first (``policy:<reason>``), after ``max_subtask_steps`` steps of its own (the navigator's do not
+count), or at the environment's limits.
 
 With ``navigate=True`` (+nav) a rule-based navigator executes navigation instructions
 (:mod:`slhsp.evaluation.navigation`).
@@ -150,6 +151,7 @@ def run_subtasks(
         prefixes=prefixes,
     )
     navigator = Navigator(len(jobs)) if navigate else None
+    forced = navigator.steps if navigator is not None else np.zeros(len(jobs), dtype=np.int64)
     ends = [""] * len(jobs)
     reported = np.zeros(len(jobs), dtype=bool)
     while state.running:
@@ -163,7 +165,7 @@ def run_subtasks(
                 continue
             if env.subtask_done():
                 reason = CONDITION_MET
-            elif env.steps_taken - first_steps[i] >= max_subtask_steps:
+            elif env.steps_taken - first_steps[i] - forced[i] >= max_subtask_steps:
                 reason = MAX_SUBTASK_STEPS
             else:
                 reason = environment_end(env, result)

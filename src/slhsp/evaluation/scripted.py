@@ -9,9 +9,10 @@ score low.
   goal (and the expert prefix, in low-level mode), narrowed by the observations it is shown,
   and takes the expert's next action; it plans the expert's plan texts and ends at the end of
   the expert's trajectory (or subtask, in low-level mode).
-- :class:`RandomPolicy` takes uniformly random actions (and object classes for interactions),
-  seeded by its seed and the goals of the batch (so a batch acts the same in any process),
-  and ends after ``max_steps`` steps (``max_subtask_steps`` in low-level mode).
+- :class:`RandomPolicy` takes uniformly random actions (and object classes for interactions)
+  from one generator per episode, seeded by its seed, the goal and the prefix length (so an
+  episode acts the same in any batch and any process), and ends after ``max_steps`` steps
+  (``max_subtask_steps`` in low-level mode).
 """
 
 from __future__ import annotations
@@ -43,7 +44,7 @@ class ScriptedState(AgentState):
     candidates: list[list[Episode]] = field(default_factory=list)
     positions: list[int] = field(default_factory=list)  # next expert step
     last_steps: list[int] = field(default_factory=list)  # last step to take
-    rng: np.random.Generator | None = None
+    rngs: list[np.random.Generator] = field(default_factory=list)
 
 
 def _new_state(
@@ -249,7 +250,10 @@ class RandomPolicy(_Scripted):
         """Begin one episode per goal."""
         prefix_list = list(prefixes) if prefixes is not None else [None] * len(goals)
         state = _new_state(goals, instructions, prefix_list)
-        state.rng = np.random.default_rng([self.seed, _crc("\n".join(goals))])
+        state.rngs = [
+            np.random.default_rng([self.seed, _crc(goal), len(prefix) if prefix else 0])
+            for goal, prefix in zip(goals, prefix_list, strict=True)
+        ]
         return state
 
     def act(
@@ -261,7 +265,6 @@ class RandomPolicy(_Scripted):
     ) -> tuple[np.ndarray, np.ndarray]:
         """Random actions for every running episode (or the forced ones)."""
         del observations
-        assert state.rng is not None
         count = len(state.goals)
         actions = np.full(count, -1, dtype=np.int64)
         arguments = np.full(count, NO_ARGUMENT, dtype=np.int64)
@@ -273,9 +276,10 @@ class RandomPolicy(_Scripted):
                 actions[i], arguments[i] = forced
                 self._took(state, i)
                 continue
-            actions[i] = state.rng.integers(self.space.num_actions)
+            rng = state.rngs[i]
+            actions[i] = rng.integers(self.space.num_actions)
             if self.space.needs_argument(int(actions[i])) and self.space.num_arguments:
-                arguments[i] = state.rng.integers(self.space.num_arguments)
+                arguments[i] = rng.integers(self.space.num_arguments)
             self._took(state, i)
             taken = state.subtask_steps[i] if state.low_level else state.steps[i]
             if taken >= limit:

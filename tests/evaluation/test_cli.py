@@ -1,0 +1,84 @@
+"""`slhsp evaluate`: the files it writes, reuse of matching results, clear errors."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from slhsp.cli import app
+from tests.training.fixtures import TrainedRun
+
+
+@pytest.fixture(scope="module")
+def run(babyai_run: TrainedRun, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A copy of the tiny BabyAI run (the evaluations write into it)."""
+    folder = tmp_path_factory.mktemp("eval-run") / "run"
+    shutil.copytree(babyai_run.folder, folder)
+    return folder
+
+
+def _evaluate(run: Path, *args: str) -> tuple[int, str]:
+    result = CliRunner().invoke(
+        app, ["evaluate", "--run", str(run), "--split", "valid", "--limit", "2", "--workers",
+              "1", "--no-progress", *args],
+    )  # fmt: skip
+    return result.exit_code, result.output
+
+
+def test_evaluate_writes_every_part_and_reuses_only_matching_results(run: Path) -> None:
+    code, output = _evaluate(run)
+    assert code == 0, output
+    folder = run / "eval"
+    report = json.loads((folder / "valid.json").read_text())
+    assert {"offline", "tasks", "subtasks"} <= set(report) and not report["nav"]
+    assert set(report["offline"]["sources"]) == {"plan", "human", "describer"}
+    assert report["episodes"] == 2 and report["tasks"]["metrics"]["episodes"] == 2
+    assert report["command"].startswith("slhsp evaluate --run") and "seed" in report
+    rows = [json.loads(line) for line in (folder / "valid.jsonl").read_text().splitlines()]
+    sections = [row["section"] for row in rows]
+    assert sections.count("tasks") == 2 and sections.count("offline") == 3 * 2
+    assert sections.count("subtasks") == report["subtasks"]["metrics"]["subtasks"]
+    table = (folder / "valid.md").read_text()
+    assert "v_exact" in table and "v_task" in table and "v_subtask" in table
+    assert table.strip() in output
+
+    code, output = _evaluate(run, "--subtasks", "--reuse")
+    assert code == 0 and "subtasks: reused" in output and "tasks: kept" in output
+    again = json.loads((folder / "valid.json").read_text())
+    assert again["tasks"] == report["tasks"] and again["subtasks"] == report["subtasks"]
+
+    code, output = _evaluate(run, "--online", "agent.max_subtask_steps=5")
+    assert code == 0 and "tasks: recomputing" in output and "subtasks: dropped" in output
+    changed = json.loads((folder / "valid.json").read_text())
+    assert "subtasks" not in changed and changed["offline"] == report["offline"]
+    assert changed["agent"]["max_subtask_steps"] == 5
+
+
+def test_evaluate_with_the_navigator_writes_its_own_files(run: Path) -> None:
+    code, output = _evaluate(run, "--nav", "--subtasks")
+    assert code == 0, output
+    report = json.loads((run / "eval" / "valid-nav.json").read_text())
+    assert report["nav"] and "subtasks" in report and "offline" not in report
+    assert "(+nav)" in (run / "eval" / "valid-nav.md").read_text()
+
+
+def test_evaluate_fails_clearly(run: Path, tmp_path: Path) -> None:
+    code, output = _evaluate(run, "--split", "valid_unseen")
+    assert code == 2 and "unknown split 'valid_unseen'" in output and "--store" in output
+    code, output = _evaluate(run, "--store", str(tmp_path / "none.npz"))
+    assert code == 2 and "none.npz: no such episode store" in output
+    partial = tmp_path / "partial"
+    shutil.copytree(run, partial)
+    (partial / "describer" / "done.json").unlink()
+    code, output = _evaluate(partial, "--online")
+    assert code == 2 and "'describer'" in output
+    code, output = _evaluate(partial, "--subtasks", "--offline", "--instructions", "plan")
+    assert code == 0, output
+    code, output = _evaluate(run, "steps=3")
+    assert code == 2 and "agent.KEY=VALUE" in output
+    code, output = _evaluate(tmp_path)
+    assert code == 2 and "not a run folder" in output
