@@ -85,28 +85,15 @@ def run_tasks(
     on_done: OnDone | None = None,
 ) -> list[TaskOutcome]:
     """The full policy on the tasks of ``episodes`` in one lockstep batch (one env each)."""
-    if len(envs) < len(episodes):
-        raise ValueError(f"{len(envs)} environments for {len(episodes)} episodes")
-    envs = list(envs[: len(episodes)])
+    envs = _enough(envs, len(episodes), "episodes")
     observations: list[Any] = [env.reset(e) for env, e in zip(envs, episodes, strict=True)]
     state = policy.start([e.goal for e in episodes])
     navigator = Navigator(len(episodes)) if navigate else None
-    ends = [""] * len(episodes)
-    reported = np.zeros(len(episodes), dtype=bool)
-    while state.running:
-        actions, arguments = _act(policy, state, observations, envs, navigator)
-        stopped = []
-        for i in np.flatnonzero(actions >= 0):
-            result = envs[i].step(int(actions[i]), int(arguments[i]))
-            observations[i] = result.observation
-            reason = environment_end(envs[i], result)
-            if reason and not ends[i]:
-                ends[i] = reason
-                if not state.done[i]:
-                    stopped.append(int(i))
-        if stopped:
-            policy.stop(state, stopped)
-        _report(state, reported, ends, on_done)
+
+    def end_after_step(i: int, result: StepResult) -> str:
+        return environment_end(envs[i], result)
+
+    ends = _lockstep(policy, state, envs, observations, navigator, end_after_step, on_done)
     return [
         TaskOutcome(
             episode_id=e.episode_id,
@@ -132,16 +119,14 @@ def run_subtasks(
     on_done: OnDone | None = None,
 ) -> list[SubtaskOutcome]:
     """Each job's subtask by the low-level policy after its expert prefix, in one batch."""
-    if len(envs) < len(jobs):
-        raise ValueError(f"{len(envs)} environments for {len(jobs)} subtasks")
-    envs = list(envs[: len(jobs)])
+    envs = _enough(envs, len(jobs), "subtasks")
+    subtasks = [job.episode.subtasks[job.index] for job in jobs]
     observations: list[Any] = []
-    for env, job in zip(envs, jobs, strict=True):
-        observations.append(env.replay(job.episode, job.episode.subtasks[job.index].start))
+    for env, job, subtask in zip(envs, jobs, subtasks, strict=True):
+        observations.append(env.replay(job.episode, subtask.start))
         env.start_subtask(job.episode, job.index)
     first_steps = [env.steps_taken for env in envs]
     first_failures = [env.failures for env in envs]
-    subtasks = [job.episode.subtasks[job.index] for job in jobs]
     prefixes = [
         Prefix.of_episode(job.episode, s.start) for job, s in zip(jobs, subtasks, strict=True)
     ]
@@ -152,30 +137,16 @@ def run_subtasks(
     )
     navigator = Navigator(len(jobs)) if navigate else None
     forced = navigator.steps if navigator is not None else np.zeros(len(jobs), dtype=np.int64)
-    ends = [""] * len(jobs)
-    reported = np.zeros(len(jobs), dtype=bool)
-    while state.running:
-        actions, arguments = _act(policy, state, observations, envs, navigator)
-        stopped = []
-        for i in np.flatnonzero(actions >= 0):
-            env = envs[i]
-            result = env.step(int(actions[i]), int(arguments[i]))
-            observations[i] = result.observation
-            if ends[i]:
-                continue
-            if env.subtask_done():
-                reason = CONDITION_MET
-            elif env.steps_taken - first_steps[i] - forced[i] >= max_subtask_steps:
-                reason = MAX_SUBTASK_STEPS
-            else:
-                reason = environment_end(env, result)
-            if reason:
-                ends[i] = reason
-                if not state.done[i]:
-                    stopped.append(int(i))
-        if stopped:
-            policy.stop(state, stopped)
-        _report(state, reported, ends, on_done)
+
+    def end_after_step(i: int, result: StepResult) -> str:
+        env = envs[i]
+        if env.subtask_done():
+            return CONDITION_MET
+        if env.steps_taken - first_steps[i] - forced[i] >= max_subtask_steps:
+            return MAX_SUBTASK_STEPS
+        return environment_end(env, result)
+
+    ends = _lockstep(policy, state, envs, observations, navigator, end_after_step, on_done)
     return [
         SubtaskOutcome(
             episode_id=job.episode.episode_id,
@@ -186,23 +157,49 @@ def run_subtasks(
             expert_steps=subtask.length,
             failures=env.failures - first_failures[i],
             end_reason=ends[i],
-            navigator_steps=int(navigator.steps[i]) if navigator is not None else 0,
+            navigator_steps=int(forced[i]),
         )
         for i, (env, job, subtask) in enumerate(zip(envs, jobs, subtasks, strict=True))
     ]
 
 
-def _act(
+def _enough(envs: Sequence[Environment], count: int, what: str) -> list[Environment]:
+    if len(envs) < count:
+        raise ValueError(f"{len(envs)} environments for {count} {what}")
+    return list(envs[:count])
+
+
+def _lockstep(
     policy: Any,
     state: Any,
-    observations: list[Any],
     envs: Sequence[Environment],
+    observations: list[Any],
     navigator: Navigator | None,
-) -> tuple[np.ndarray, np.ndarray]:
-    if navigator is None:
-        return policy.act(state, observations)
-    forced, forced_arguments = navigator.forced(policy, state, envs)
-    return policy.act(state, observations, forced, forced_arguments)
+    end_after_step: Callable[[int, StepResult], str],
+    on_done: OnDone | None,
+) -> list[str]:
+    """Step every running episode until all have ended; the end reason of each."""
+    ends = [""] * len(envs)
+    reported = np.zeros(len(envs), dtype=bool)
+    while state.running:
+        if navigator is None:
+            actions, arguments = policy.act(state, observations)
+        else:
+            forced, forced_arguments = navigator.forced(policy, state, envs)
+            actions, arguments = policy.act(state, observations, forced, forced_arguments)
+        stopped = []
+        for i in np.flatnonzero(actions >= 0):  # the last action of an ending episode too
+            result = envs[i].step(int(actions[i]), int(arguments[i]))
+            observations[i] = result.observation
+            reason = "" if ends[i] else end_after_step(int(i), result)
+            if reason:
+                ends[i] = reason
+                if not state.done[i]:
+                    stopped.append(int(i))
+        if stopped:
+            policy.stop(state, stopped)
+        _report(state, reported, ends, on_done)
+    return ends
 
 
 def _report(state: Any, reported: np.ndarray, ends: list[str], on_done: OnDone | None) -> None:

@@ -17,19 +17,11 @@ from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from slhsp.envs.alfred.trial import SUBGOAL_KINDS
 from slhsp.training.checkpoint import atomic_target
 
 SECTIONS = ("offline", "tasks", "subtasks")
-KIND_ORDER = (
-    "GotoLocation",
-    "PickupObject",
-    "PutObject",
-    "CoolObject",
-    "HeatObject",
-    "CleanObject",
-    "SliceObject",
-    "ToggleObject",
-)
+KIND_ORDER = SUBGOAL_KINDS
 """ALFRED's subtask kinds in the order of the paper's Table 3; other kinds follow, sorted."""
 
 

@@ -48,9 +48,13 @@ class ScriptedState(AgentState):
 
 
 def _new_state(
-    goals: Sequence[str], instructions: Sequence[str] | None, prefixes: Sequence[Prefix | None]
-) -> ScriptedState:
+    goals: Sequence[str],
+    instructions: Sequence[str] | None,
+    prefixes: Sequence[Prefix | None] | None,
+) -> tuple[ScriptedState, list[Prefix | None]]:
+    """A fresh state of ``len(goals)`` episodes, and the prefixes as a list (None for none)."""
     count = len(goals)
+    prefixes = list(prefixes) if prefixes is not None else [None] * count
     state = ScriptedState(
         goals=list(goals),
         low_level=instructions is not None,
@@ -67,7 +71,7 @@ def _new_state(
         for i, text in enumerate(instructions):
             state.plans[i].append(text)
             state.instructions[i] = text
-    return state
+    return state, prefixes
 
 
 class _Scripted:
@@ -105,21 +109,31 @@ class _Scripted:
     def _next_subtask(self, state: AgentState, i: int) -> None:
         state.subtask_steps[i] = 0
 
-    def _forced(
+    def act(
         self,
-        state: AgentState,
-        i: int,
-        forced_actions: Sequence[int] | None,
-        forced_arguments: Sequence[int] | None,
-    ) -> tuple[int, int] | None:
-        if forced_actions is None or forced_actions[i] < 0:
-            return None
-        argument = forced_arguments[i] if forced_arguments is not None else NO_ARGUMENT
-        return int(forced_actions[i]), int(argument)
+        state: ScriptedState,
+        observations: Sequence[np.ndarray | None] | np.ndarray,
+        forced_actions: Sequence[int] | None = None,
+        forced_arguments: Sequence[int] | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The next action of every running episode: the forced one, else the script's."""
+        count = len(state.goals)
+        actions = np.full(count, -1, dtype=np.int64)
+        arguments = np.full(count, NO_ARGUMENT, dtype=np.int64)
+        state.subtask_ended[:] = False
+        for i in state.running:
+            state.steps[i] += 1
+            state.subtask_steps[i] += 1
+            if forced_actions is not None and forced_actions[i] >= 0:
+                actions[i] = forced_actions[i]
+                if forced_arguments is not None:
+                    arguments[i] = forced_arguments[i]
+                continue
+            actions[i], arguments[i] = self._choose(state, i, np.asarray(observations[i]))
+        return actions, arguments
 
-    def _took(self, state: AgentState, i: int) -> None:
-        state.steps[i] += 1
-        state.subtask_steps[i] += 1
+    def _choose(self, state: ScriptedState, i: int, observation: np.ndarray) -> tuple[int, int]:
+        raise NotImplementedError
 
 
 class ExpertPolicy(_Scripted):
@@ -138,8 +152,7 @@ class ExpertPolicy(_Scripted):
         prefixes: Sequence[Prefix | None] | None = None,
     ) -> ScriptedState:
         """Begin one episode per goal (low-level mode: one expert subtask after its prefix)."""
-        prefix_list = list(prefixes) if prefixes is not None else [None] * len(goals)
-        state = _new_state(goals, instructions, prefix_list)
+        state, prefix_list = _new_state(goals, instructions, prefixes)
         for goal, prefix in zip(goals, prefix_list, strict=True):
             known = self.by_goal.get(goal)
             if not known:
@@ -162,42 +175,22 @@ class ExpertPolicy(_Scripted):
                 self._set_instruction(state, i)
         return state
 
-    def act(
-        self,
-        state: ScriptedState,
-        observations: Sequence[np.ndarray | None] | np.ndarray,
-        forced_actions: Sequence[int] | None = None,
-        forced_arguments: Sequence[int] | None = None,
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """The expert's next action of every running episode (or the forced one)."""
-        count = len(state.goals)
-        actions = np.full(count, -1, dtype=np.int64)
-        arguments = np.full(count, NO_ARGUMENT, dtype=np.int64)
-        state.subtask_ended[:] = False
-        for i in state.running:
-            forced = self._forced(state, i, forced_actions, forced_arguments)
-            if forced is not None:
-                actions[i], arguments[i] = forced
-                self._took(state, i)
-                continue
-            t = state.positions[i]
-            longer = [e for e in state.candidates[i] if len(e) > t] or state.candidates[i]
-            seen = [
-                e for e in longer if np.array_equal(e.observations[t], np.asarray(observations[i]))
-            ]
-            state.candidates[i] = seen or longer
-            expert = state.candidates[i][0]
-            if not state.low_level:
-                state.last_steps[i] = len(expert) - 1
-            actions[i], arguments[i] = int(expert.actions[t]), int(expert.action_args[t])
-            self._took(state, i)
-            state.positions[i] = t + 1
-            if t + 1 > state.last_steps[i]:
-                state.done[i] = True
-                state.reasons[i] = SUBTASK_DONE if state.low_level else END_OF_PLAN
-            elif not state.low_level:
-                self._set_instruction(state, i)
-        return actions, arguments
+    def _choose(self, state: ScriptedState, i: int, observation: np.ndarray) -> tuple[int, int]:
+        """The expert's next action; the episode (or subtask) ends after the expert's last."""
+        t = state.positions[i]
+        longer = [e for e in state.candidates[i] if len(e) > t] or state.candidates[i]
+        seen = [e for e in longer if np.array_equal(e.observations[t], observation)]
+        state.candidates[i] = seen or longer
+        expert = state.candidates[i][0]
+        if not state.low_level:
+            state.last_steps[i] = len(expert) - 1
+        state.positions[i] = t + 1
+        if t + 1 > state.last_steps[i]:
+            state.done[i] = True
+            state.reasons[i] = SUBTASK_DONE if state.low_level else END_OF_PLAN
+        elif not state.low_level:
+            self._set_instruction(state, i)
+        return int(expert.actions[t]), int(expert.action_args[t])
 
     def teacher_forced(
         self, episodes: Sequence[Episode], instructions: str = "plan"
@@ -248,44 +241,25 @@ class RandomPolicy(_Scripted):
         prefixes: Sequence[Prefix | None] | None = None,
     ) -> ScriptedState:
         """Begin one episode per goal."""
-        prefix_list = list(prefixes) if prefixes is not None else [None] * len(goals)
-        state = _new_state(goals, instructions, prefix_list)
+        state, prefix_list = _new_state(goals, instructions, prefixes)
         state.rngs = [
             np.random.default_rng([self.seed, _crc(goal), len(prefix) if prefix else 0])
             for goal, prefix in zip(goals, prefix_list, strict=True)
         ]
         return state
 
-    def act(
-        self,
-        state: ScriptedState,
-        observations: Sequence[np.ndarray | None] | np.ndarray,
-        forced_actions: Sequence[int] | None = None,
-        forced_arguments: Sequence[int] | None = None,
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Random actions for every running episode (or the forced ones)."""
-        del observations
-        count = len(state.goals)
-        actions = np.full(count, -1, dtype=np.int64)
-        arguments = np.full(count, NO_ARGUMENT, dtype=np.int64)
-        state.subtask_ended[:] = False
+    def _choose(self, state: ScriptedState, i: int, observation: np.ndarray) -> tuple[int, int]:
+        """A random action (and object class for an interaction); the end after the limit."""
+        rng = state.rngs[i]
+        action, argument = int(rng.integers(self.space.num_actions)), NO_ARGUMENT
+        if self.space.needs_argument(action) and self.space.num_arguments:
+            argument = int(rng.integers(self.space.num_arguments))
         limit = self.max_subtask_steps if state.low_level else self.max_steps
-        for i in state.running:
-            forced = self._forced(state, i, forced_actions, forced_arguments)
-            if forced is not None:
-                actions[i], arguments[i] = forced
-                self._took(state, i)
-                continue
-            rng = state.rngs[i]
-            actions[i] = rng.integers(self.space.num_actions)
-            if self.space.needs_argument(int(actions[i])) and self.space.num_arguments:
-                arguments[i] = rng.integers(self.space.num_arguments)
-            self._took(state, i)
-            taken = state.subtask_steps[i] if state.low_level else state.steps[i]
-            if taken >= limit:
-                state.done[i] = True
-                state.reasons[i] = MAX_SUBTASK_STEPS if state.low_level else END_OF_PLAN
-        return actions, arguments
+        taken = state.subtask_steps[i] if state.low_level else state.steps[i]
+        if taken >= limit:
+            state.done[i] = True
+            state.reasons[i] = MAX_SUBTASK_STEPS if state.low_level else END_OF_PLAN
+        return action, argument
 
     def teacher_forced(
         self, episodes: Sequence[Episode], instructions: str = "plan"

@@ -29,6 +29,7 @@ import torch
 from slhsp.data.batching import pad_sequences
 from slhsp.data.episode import NO_ARGUMENT, Episode
 from slhsp.data.text import encode_texts
+from slhsp.models.describer import Describer
 from slhsp.training.examples import SkillExample, collate_skills, ends_of, map_batches, steps_of
 from slhsp.training.run import RunModels
 from slhsp.training.validation import prior_means
@@ -51,9 +52,9 @@ def check_source(instructions: str) -> str:
 
 
 def subtask_texts(
-    models: RunModels,
     episodes: Sequence[Episode],
     instructions: str = "plan",
+    describer: Describer | None = None,
     batch_size: int = 128,
 ) -> list[list[str | None]]:
     """The text conditioning each ground-truth subtask (None: the describer ended the plan)."""
@@ -68,7 +69,6 @@ def subtask_texts(
         return [[s.plan_text or "" for s in e.subtasks] for e in episodes]
     if instructions == "human":
         return [[s.instruction or s.plan_text or "" for s in e.subtasks] for e in episodes]
-    describer = models.describer
     if describer is None:
         raise ValueError("instructions='describer' needs the run's trained describer")
     queries = [
@@ -100,7 +100,7 @@ def slhsp_teacher_forced(
     if models.skills is None or models.prior is None:
         raise ValueError("teacher-forced evaluation needs the run's trained skills and prior")
     skills, prior = models.skills.eval(), models.prior.eval()
-    texts = subtask_texts(models, episodes, instructions)
+    texts = subtask_texts(episodes, instructions, models.describer)
     limit = models.config.model.max_text_tokens
     flat = [text or "" for row in texts for text in row]
     unique = sorted(set(flat))
