@@ -70,7 +70,10 @@ class StageConfig(_Section):
 class SeparatorConfig(StageConfig):
     """Separator pi_se and the segmentation of the unannotated set with it."""
 
-    threshold: float = Field(0.5, gt=0, lt=1, description="end probability of a boundary in D")
+    # null: the threshold with the best boundary F1 on held-out seg trajectories (the class
+    # weighting shifts probabilities, the more so the rarer the boundaries)
+    threshold: float | None = Field(None, gt=0, lt=1, description="end probability of a boundary")
+    holdout_percent: float = Field(10.0, ge=0, lt=100, description="% of seg held out for it")
     # annotations of one trajectory share its steps and labels; only the goal text differs
     one_per_trajectory: bool = Field(False, description="one episode per trajectory")
 
@@ -118,8 +121,9 @@ class AgentConfig(_Section):
     """The hierarchical policy at inference."""
 
     sample_skill: bool = Field(False, description="sample z from the prior (False: its mean)")
-    boundary_threshold: float = Field(
-        0.5, gt=0, lt=1, description="separator probability above which a subtask ends"
+    # null: the threshold the separator stage chose (RUN/boundary.json)
+    boundary_threshold: float | None = Field(
+        None, gt=0, lt=1, description="separator probability above which a subtask ends"
     )
     max_subtask_steps: int = Field(60, ge=1, description="steps before a subtask is abandoned")
     max_subtasks: int = Field(25, ge=1, description="instructions before the plan is cut")
