@@ -225,3 +225,27 @@ def test_act_in_gym_runs_one_episode(agent: HierarchicalAgent) -> None:
     taken, reward, state = act_in_gym(agent, _GymSynthetic(EPISODES[3]), seed=0)
     assert taken and state.done[0] and reward >= 0.0
     assert state.goals == [EPISODES[3].goal]
+
+
+def test_teacher_forced_predictions_follow_the_expert_history(agent: HierarchicalAgent) -> None:
+    predictions = agent.teacher_forced(EPISODES, "plan")
+    assert [len(a) for a, _ in predictions] == [len(e) for e in EPISODES]
+    right = sum(
+        int((a == e.actions).sum()) for (a, _), e in zip(predictions, EPISODES, strict=True)
+    )
+    assert right / sum(len(e) for e in EPISODES) > 0.6  # the skills fit the synthetic task
+    for (actions, arguments), _ in zip(predictions, EPISODES, strict=True):
+        takes = np.isin(actions, list(agent.space.interactions))
+        assert bool((arguments[~takes] == -1).all()) and bool((arguments[takes] >= 0).all())
+    human = agent.teacher_forced(EPISODES[:2], "human")
+    written = agent.teacher_forced(EPISODES[:2], "describer")
+    assert len(human) == len(written) == 2
+    with pytest.raises(ValueError, match="plan, human or describer"):
+        agent.teacher_forced(EPISODES, "gold")
+
+
+def test_agent_satisfies_the_policy_contract(agent: HierarchicalAgent) -> None:
+    from slhsp.policy import Policy
+
+    assert isinstance(agent, Policy)
+    assert agent.threshold == agent.models.boundary_threshold

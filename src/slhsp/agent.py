@@ -4,7 +4,8 @@ For each episode the describer writes the next instruction from the goal and the
 so far; the skill prior turns it into a skill z (its mean, or a sample with
 ``agent.sample_skill``); the skill decoder acts greedily from z and the whole history (object
 class for interactions); after each action the separator gives the probability that the
-subtask just ended, and above ``agent.boundary_threshold`` (or after ``max_subtask_steps``)
+subtask just ended, and above the threshold (``agent.boundary_threshold``, by default the one
+the separator stage chose on held-out data; or after ``max_subtask_steps``)
 the describer is asked for the next instruction. An episode ends at the describer's
 end-of-plan, after ``max_subtasks`` instructions, or when the caller stops it (the
 environment is done or over its limits).
@@ -54,6 +55,7 @@ from slhsp.models.blocks import KVCache
 from slhsp.models.observation import previous_actions
 from slhsp.training.examples import collate_text, segment_ids
 from slhsp.training.run import RunModels, load_models
+from slhsp.training.validation import greedy_actions, prior_means
 
 RUNNING = ""
 END_OF_PLAN = "end_of_plan"
@@ -146,6 +148,8 @@ class HierarchicalAgent:
         self.config = config or models.config.agent
         self.device = torch.device(device)
         self.space = models.spaces.action
+        chosen = self.config.boundary_threshold
+        self.threshold = chosen if chosen is not None else models.boundary_threshold
         self.generator = torch.Generator(device=self.device).manual_seed(seed)
         interactions = torch.zeros(self.space.num_actions, dtype=torch.bool)
         interactions[list(self.space.interactions)] = True
@@ -349,7 +353,7 @@ class HierarchicalAgent:
             state.end_probability[i] = probabilities[row]
             if forced[row]:
                 continue
-            if probabilities[row] > self.config.boundary_threshold:
+            if probabilities[row] > self.threshold:
                 self._end(state, i, SUBTASK_DONE)
             elif state.subtask_steps[i] >= self.config.max_subtask_steps:
                 self._end(state, i, MAX_SUBTASK_STEPS)
@@ -441,7 +445,55 @@ class HierarchicalAgent:
         state.subtask_steps[episode] = 0
         self._set_skills(state, [episode])
 
+    # ---- offline ----------------------------------------------------------------------------
+
+    def teacher_forced(
+        self, episodes: Sequence[Episode], instructions: str = "plan", batch_size: int = 32
+    ) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Greedy (actions [T], arguments [T]) of each expert episode given the expert history.
+
+        Each ground-truth subtask is decoded with z = the prior mean of its instruction: its
+        plan text (``"plan"``), its human instruction (``"human"``), or what the describer
+        writes given the true earlier plan texts (``"describer"``; an end of plan reads as an
+        empty instruction). Used for the offline v_exact.
+        """
+        if instructions not in ("plan", "human", "describer"):
+            raise ValueError(f"instructions must be plan, human or describer, not {instructions!r}")
+        texts = [self._instructions_of(e, instructions, batch_size) for e in episodes]
+        flat = [text for episode_texts in texts for text in episode_texts]
+        means = prior_means(
+            self.models.prior, [tuple(ids) for ids in self._ids(flat)], batch_size, self.device
+        )
+        grouped, offset = [], 0
+        for episode_texts in texts:
+            grouped.append(np.stack(means[offset : offset + len(episode_texts)]))
+            offset += len(episode_texts)
+        takes = [self.space.needs_argument(a) for a in range(self.space.num_actions)]
+        return greedy_actions(self.models.skills, episodes, grouped, batch_size, self.device, takes)
+
+    def _instructions_of(self, episode: Episode, kind: str, batch_size: int) -> list[str]:
+        plans = [s.plan_text or "" for s in episode.subtasks]
+        if kind == "plan":
+            return plans
+        if kind == "human":
+            return [s.instruction or s.plan_text or "" for s in episode.subtasks]
+        if self.models.describer is None:
+            raise ValueError("this agent was loaded without a describer")
+        written: list[str] = []
+        for start in range(0, len(plans), batch_size):
+            indices = range(start, min(start + batch_size, len(plans)))
+            out = self.models.describer.next_instructions(
+                [episode.goal] * len(indices), [plans[:j] for j in indices]
+            )
+            written += [text or "" for text in out]
+        return written
+
     # ---- internals --------------------------------------------------------------------------
+
+    def _ids(self, texts: Sequence[str]) -> list[list[int]]:
+        return encode_texts(
+            self.models.tokenizer, list(texts), self.models.config.model.max_text_tokens
+        )
 
     def _end(self, state: AgentState, i: int, reason: str) -> None:
         state.subtask_ended[i] = True
@@ -517,8 +569,7 @@ class HierarchicalAgent:
         return len(planned) > len(done) and planned[: len(done)] == done
 
     def _text(self, texts: Sequence[str]) -> tuple[Tensor, Tensor]:
-        limit = self.models.config.model.max_text_tokens
-        ids, mask = collate_text(encode_texts(self.models.tokenizer, list(texts), limit))
+        ids, mask = collate_text(self._ids(texts))
         return ids.to(self.device), mask.to(self.device)
 
     def _observations(

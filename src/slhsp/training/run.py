@@ -8,6 +8,7 @@ RUN/
   spaces.json        observation spec and action space the networks were built for
   separator/ skills/ prior/ describer/   one folder per trained stage (weights, logs)
   describer_spec/    T5 configuration and tokenizer of the describer
+  boundary.json      the separator's boundary threshold and how it was chosen
   segments.json      the separator's boundaries of the unannotated set (segment stage)
   metrics.json       each stage's validation figures
 ```
@@ -42,6 +43,7 @@ SPLIT = "split.json"
 TOKENIZER = "tokenizer.json"
 SPACES = "spaces.json"
 SEGMENTS = "segments.json"
+BOUNDARY = "boundary.json"
 METRICS = "metrics.json"
 DESCRIBER_SPEC = "describer_spec"
 NETWORK_STAGES = ("separator", "skills", "prior", "describer")
@@ -126,6 +128,11 @@ def update_metrics(run_dir: Path, stage: str, figures: dict[str, Any]) -> dict[s
     return metrics
 
 
+def boundary_threshold(run_dir: Path) -> float:
+    """The separator's boundary threshold chosen in the separator stage."""
+    return float(read_json(Path(run_dir) / BOUNDARY)["threshold"])
+
+
 def build_separator(config: Config, spaces: Spaces, vocab_size: int) -> Separator:
     """An untrained separator."""
     return Separator(spaces.observation, spaces.action, vocab_size, config.model)
@@ -164,6 +171,7 @@ class RunModels:
     skills: SkillModel | None
     prior: SkillPrior | None
     describer: Describer | None
+    boundary_threshold: float = 0.5  # the separator stage's choice (boundary.json)
 
 
 def load_models(
@@ -191,7 +199,8 @@ def load_models(
         model = builders[stage]()
         load_weights(model, weights)
         loaded[stage] = model.to(device).eval()
-    return RunModels(config, spaces, tokenizer, **loaded)
+    threshold = boundary_threshold(run_dir) if (run_dir / BOUNDARY).is_file() else 0.5
+    return RunModels(config, spaces, tokenizer, **loaded, boundary_threshold=threshold)
 
 
 def split_record(split: Any, summary: dict[str, Any]) -> dict[str, Any]:

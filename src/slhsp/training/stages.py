@@ -4,7 +4,10 @@
 and trains the tokenizer on train text only: the goals of every train episode and the
 instructions (human and plan form) of the annotated subset. Then, in order:
 
-1. ``separator``: pi_se on the seg subset (boundaries, no instructions), class-weighted BCE.
+1. ``separator``: pi_se on the seg subset (boundaries, no instructions), class-weighted BCE;
+   unless ``separator.threshold`` is set, ``holdout_percent`` of the seg trajectories are kept
+   out of training to choose the boundary threshold with the best F1 (``boundary.json``):
+   the class weighting moves probabilities up, the more so the rarer the boundaries.
 2. ``segment``: the separator segments the unannotated set D (every train trajectory, goal
    and steps only; the last step always ends a subtask) -> ``segments.json``, with boundary
    scores against the ground truth the store still holds.
@@ -27,6 +30,7 @@ the run files and computes validation figures, the others wait for it.
 
 from __future__ import annotations
 
+import math
 import resource
 import sys
 import time
@@ -61,6 +65,7 @@ from slhsp.training.examples import (
     steps_of,
 )
 from slhsp.training.run import (
+    BOUNDARY,
     CONFIG,
     DESCRIBER_SPEC,
     METRICS,
@@ -70,6 +75,7 @@ from slhsp.training.run import (
     TOKENIZER,
     RunError,
     Spaces,
+    boundary_threshold,
     build_prior,
     build_separator,
     build_skills,
@@ -79,7 +85,12 @@ from slhsp.training.run import (
     update_metrics,
     write_json,
 )
-from slhsp.training.segment import boundary_scores, predict_ends
+from slhsp.training.segment import (
+    boundary_scores,
+    end_probabilities,
+    ends_from_probabilities,
+    predict_ends,
+)
 from slhsp.training.trainer import TrainResult, fit, load_weights, stage_done
 from slhsp.training.validation import (
     decoder_figures,
@@ -91,6 +102,8 @@ from slhsp.training.validation import (
 )
 
 STAGES = ("separator", "segment", "skills", "prior", "describer")
+THRESHOLD_GRID = (*(round(0.05 * k, 2) for k in range(1, 20)), 0.97, 0.98, 0.99)
+_HOLDOUT_STREAM = 2  # seeds the held-out seg trajectories apart from the split's own streams
 EVAL_BATCH = 32
 # settings whose change does not alter what a run trains (a run may be resumed with others)
 _FREE_KEYS = ("trainer.", "agent.", "data.valid", "data.max_valid_episodes")
@@ -349,26 +362,73 @@ def separator_stage(run: Run) -> None:
     if _finished(run, "separator"):
         return
     started = time.perf_counter()
-    cfg = run.config
-    job = separator_job(run)
+    training, held_out = separator_episodes(run)
+    job = separator_job(run, training)
     job.fit(run)
     model = job.model.to(run.device).eval()
-    threshold = cfg.separator.threshold
+    if run.ctx.is_main:
+        choice = choose_threshold(run, model, held_out)
+        write_json(run.folder / BOUNDARY, choice)
+    distributed.barrier(run.ctx)
+    threshold = boundary_threshold(run.folder)
     figures = _per_split(
         run,
         lambda eps: separator_figures(model, eps, run.text_ids, threshold, EVAL_BATCH, run.device),
     )
+    figures["threshold"] = threshold
     figures["train_episodes"] = len(job.dataset)
+    figures["held_out_episodes"] = len(held_out)
     figures["class_weights"] = [round(float(w), 4) for w in model.class_weights]
     _record(run, "separator", started, figures)
 
 
-def separator_job(run: Run) -> StageJob:
-    """pi_se, its loss and its examples: the seg subset with boundaries, no instructions."""
-    cfg = run.config
+def separator_episodes(run: Run) -> tuple[list[Episode], list[Episode]]:
+    """The seg subset split into training episodes and the trajectories held out to choose the
+    boundary threshold (none when ``separator.threshold`` is set or seg has one trajectory)."""
+    cfg = run.config.separator
     episodes = run.split.segmented(run.train)
     if not episodes:
         raise RunError("the seg subset is empty: raise data.seg_percent")
+    trajectories = sorted({e.trajectory_id for e in episodes})
+    count = math.ceil(len(trajectories) * cfg.holdout_percent / 100.0)
+    if cfg.threshold is not None or len(trajectories) < 2 or count == 0:
+        return episodes, []
+    count = min(count, len(trajectories) - 1)
+    order = np.random.default_rng([run.config.seed, _HOLDOUT_STREAM]).permutation(len(trajectories))
+    held = {trajectories[i] for i in order[:count]}
+    return (
+        [e for e in episodes if e.trajectory_id not in held],
+        [e for e in episodes if e.trajectory_id in held],
+    )
+
+
+def choose_threshold(run: Run, separator: Separator, held_out: list[Episode]) -> dict[str, Any]:
+    """The configured threshold, or the one with the best boundary F1 on held-out episodes."""
+    fixed = run.config.separator.threshold
+    if fixed is not None or not held_out:
+        return {"threshold": fixed if fixed is not None else 0.5, "source": "config"}
+    examples = [SeparatorExample(**steps_of(e), goal=run.text_ids(e.goal)) for e in held_out]
+    probabilities = end_probabilities(separator, examples, EVAL_BATCH, run.device)
+    truth = [ends_of(e) for e in held_out]
+    scores = {
+        float(t): boundary_scores([ends_from_probabilities(p, t) for p in probabilities], truth)
+        for t in THRESHOLD_GRID
+    }
+    best = max(scores, key=lambda t: (scores[t]["f1"], -abs(t - 0.5)))
+    return {
+        "threshold": best,
+        "source": "held-out seg trajectories",
+        "episodes": len(held_out),
+        "f1": scores[best]["f1"],
+        "f1_at_0.5": scores[0.5]["f1"],
+    }
+
+
+def separator_job(run: Run, episodes: Sequence[Episode] | None = None) -> StageJob:
+    """pi_se, its loss and its examples: seg episodes with boundaries, no instructions."""
+    cfg = run.config
+    if episodes is None:
+        episodes = separator_episodes(run)[0]
     if cfg.separator.one_per_trajectory:
         episodes = one_per_trajectory(episodes)
     examples = [
@@ -410,13 +470,12 @@ def segment_stage(run: Run) -> None:
         episodes = unannotated_set(run)
         examples = [SeparatorExample(**steps_of(e), goal=run.text_ids(e.goal)) for e in episodes]
         progress = "segment" if cfg.trainer.progress else None
-        ends = predict_ends(
-            separator, examples, cfg.separator.threshold, EVAL_BATCH, run.device, progress
-        )
+        threshold = boundary_threshold(run.folder)
+        ends = predict_ends(separator, examples, threshold, EVAL_BATCH, run.device, progress)
         write_json(
             run.folder / SEGMENTS,
             {
-                "threshold": cfg.separator.threshold,
+                "threshold": threshold,
                 "ends": {e.episode_id: list(p) for e, p in zip(episodes, ends, strict=True)},
             },
         )

@@ -24,7 +24,7 @@ import torch
 from torch.distributions import Normal
 
 from slhsp.data.batching import pad_sequences
-from slhsp.data.episode import Episode
+from slhsp.data.episode import NO_ARGUMENT, Episode
 from slhsp.data.text import normalize_text
 from slhsp.models.blocks import gaussian_kl
 from slhsp.models.describer import Describer
@@ -139,19 +139,26 @@ def prior_kl(
     return float(np.mean(values)) if values else float("nan")
 
 
-def decoder_figures(
+def greedy_actions(
     skills: SkillModel,
     episodes: Sequence[Episode],
     skill_means: Sequence[np.ndarray] | None,
     batch_size: int,
     device: torch.device | str,
-) -> dict[str, float]:
-    """Teacher-forced accuracy on ground-truth segments (z: given means [J, Z], else q's mean)."""
+    takes_argument: Sequence[bool] | None = None,
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Teacher-forced greedy (action [T], argument [T]) of every episode on its ground-truth
+    segments, segment j decoded with z = ``skill_means[episode][j]`` (None: q's mean).
+
+    The argument is the argmax object class for actions in ``takes_argument`` (all actions when
+    None and the decoder has an argument head), else ``NO_ARGUMENT``.
+    """
     skills.eval()
     examples = [SkillExample(**steps_of(e), ends=ends_of(e)) for e in episodes]
     paired = [
         (ex, None if skill_means is None else skill_means[i]) for i, ex in enumerate(examples)
     ]
+    needs = None if takes_argument is None else torch.as_tensor(list(takes_argument), device=device)
 
     def collate(items: list) -> dict[str, torch.Tensor]:
         batch = collate_skills([ex for ex, _ in items])
@@ -167,16 +174,39 @@ def decoder_figures(
             count = int(batch["num_segments"].max())
             z = skills.posterior(obs, actions, args, segments, count).mean
         action_logits, argument_logits = skills.decode(obs, actions, args, valid, z, segments)
-        right = action_logits.argmax(-1) == actions
-        exact = right
+        chosen = action_logits.argmax(-1)
+        arguments = torch.full_like(chosen, NO_ARGUMENT)
         if argument_logits is not None:
-            exact = right & ((args < 0) | (argument_logits.argmax(-1) == args))
+            takes = (
+                needs[chosen] if needs is not None else torch.ones_like(chosen, dtype=torch.bool)
+            )
+            arguments = torch.where(takes, argument_logits.argmax(-1), arguments)
         lengths = valid.sum(1).tolist()
         return [
-            (right[i, :n].cpu().numpy(), exact[i, :n].cpu().numpy()) for i, n in enumerate(lengths)
+            (chosen[i, :n].cpu().numpy(), arguments[i, :n].cpu().numpy())
+            for i, n in enumerate(lengths)
         ]
 
-    outcomes = map_batches(paired, collate, run, batch_size, device, [len(e) for e in examples])
+    return map_batches(paired, collate, run, batch_size, device, [len(e) for e in examples])
+
+
+def decoder_figures(
+    skills: SkillModel,
+    episodes: Sequence[Episode],
+    skill_means: Sequence[np.ndarray] | None,
+    batch_size: int,
+    device: torch.device | str,
+) -> dict[str, float]:
+    """Teacher-forced accuracy on ground-truth segments (z: given means [J, Z], else q's mean).
+
+    "exact" also needs the right object class where the expert's action takes one.
+    """
+    predictions = greedy_actions(skills, episodes, skill_means, batch_size, device)
+    outcomes = []
+    for episode, (actions, arguments) in zip(episodes, predictions, strict=True):
+        right = actions == episode.actions
+        takes = episode.action_args != NO_ARGUMENT
+        outcomes.append((right, right & (~takes | (arguments == episode.action_args))))
     return _accuracy_by_kind(episodes, outcomes)
 
 
