@@ -65,6 +65,12 @@ class StageConfig(_Section):
     decay_epoch: int = Field(10, ge=0, description="epoch after which lr_final is used")
     weight_decay: float = Field(0.01, ge=0, description="AdamW weight decay")
     grad_clip: float = Field(1.0, ge=0, description="max gradient norm (0: no clipping)")
+    max_steps: int | None = Field(
+        None,
+        ge=1,
+        description="step budget: fewer epochs (decay epoch scaled alike) when epochs x "
+        "batches per epoch would exceed it (None: no budget)",
+    )
 
 
 class SeparatorConfig(StageConfig):

@@ -359,3 +359,28 @@ def test_bare_step_rate_and_trainer_overhead():
         figures["trainer_units_per_s"] / figures["bare_units_per_s"]
     )
     assert figures["ratio"] > 0
+
+
+def test_step_budget_cuts_whole_epochs_and_scales_the_decay():
+    from slhsp.training.trainer import budgeted
+
+    paper = StageConfig(epochs=20, decay_epoch=10, batch_size=8)
+    assert budgeted(paper, batches_per_epoch=10) is paper  # no budget
+    within = paper.model_copy(update={"max_steps": 500})
+    assert budgeted(within, batches_per_epoch=10) is within  # 200 steps fit
+    cut = budgeted(paper.model_copy(update={"max_steps": 100}), batches_per_epoch=20)
+    assert (cut.epochs, cut.decay_epoch) == (5, 3)
+    tiny = budgeted(paper.model_copy(update={"max_steps": 3}), batches_per_epoch=20)
+    assert (tiny.epochs, tiny.decay_epoch) == (1, 1)
+
+
+def test_fit_respects_the_step_budget(tmp_path):
+    from slhsp.training.trainer import fit
+
+    data = toy.make_dataset(40)
+    optim, trainer = toy.configs(epochs=3, batch_size=4)
+    optim = optim.model_copy(update={"max_steps": 15})
+    result = fit(
+        "toy", toy.ToyModel(0.0), toy.loss_fn, data, toy.collate, optim, trainer, tmp_path, 0
+    )
+    assert (result.epochs, result.steps) == (1, 10)

@@ -111,6 +111,18 @@ def learning_rate(optim: StageConfig, epoch: int) -> float:
     return optim.lr if epoch < optim.decay_epoch else optim.lr_final
 
 
+def budgeted(optim: StageConfig, batches_per_epoch: int) -> StageConfig:
+    """``optim`` with its epochs cut to fit ``optim.max_steps`` (the decay epoch scaled alike).
+
+    Whole epochs are kept (at least one), so a budget never ends training mid-epoch.
+    """
+    if optim.max_steps is None or optim.epochs * batches_per_epoch <= optim.max_steps:
+        return optim
+    epochs = max(1, optim.max_steps // max(1, batches_per_epoch))
+    decay = min(epochs, math.ceil(optim.decay_epoch * epochs / optim.epochs))
+    return optim.model_copy(update={"epochs": epochs, "decay_epoch": decay})
+
+
 def make_optimizer(model: torch.nn.Module, optim: StageConfig) -> torch.optim.AdamW:
     """AdamW over the parameters that require gradients (frozen submodules are left out)."""
     params = [p for p in model.parameters() if p.requires_grad]
@@ -354,7 +366,9 @@ class _StageRun:
 
     def __init__(self, job: _Job, ctx: distributed.Distributed) -> None:
         self.job, self.ctx, self.device = job, ctx, ctx.device
-        self.stage, self.model, self.optim = job.stage, job.model, job.optim
+        self.stage, self.model = job.stage, job.model
+        self.n_batches = math.ceil(len(job.dataset) / job.optim.batch_size)
+        self.optim = budgeted(job.optim, self.n_batches)
         self.folder = stage_dir(job.run_dir, job.stage)
         if job.lengths is not None and len(job.lengths) != len(job.dataset):
             raise ValueError(
@@ -372,7 +386,6 @@ class _StageRun:
         self.position = 0  # batches of that epoch done
         self.history: list[dict[str, float]] = []
         self.sums = _Sums()
-        self.n_batches = math.ceil(len(job.dataset) / self.optim.batch_size)
         self.stage_key = zlib.crc32(job.stage.encode())
         self._resume()
         self.forward: Callable[[Any], LossOutput] = self._wrap(job.find_unused_parameters)
