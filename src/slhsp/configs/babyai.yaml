@@ -37,11 +37,11 @@ prior:
   lr_final: 0.0005
   decay_epoch: 15
 describer:
-  epochs: 10
+  epochs: 30
   batch_size: 32
   lr: 0.002
   lr_final: 0.0005
-  decay_epoch: 8
+  decay_epoch: 25
   d_model: 64
   n_layers: 2
   n_heads: 4
