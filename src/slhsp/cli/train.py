@@ -28,10 +28,13 @@ def train(
     stage: list[str] = typer.Option(
         ["all"],
         "--stage",
-        help="stage(s) to run: separator, segment, skills, prior, describer or all (repeatable)",
+        help="stage(s): separator, segment, skills, prior, describer or all (repeatable)",
     ),
 ) -> None:
     """Train SLHSP: separator -> segment D -> skills (Alg. 1) -> prior (Alg. 2) -> describer.
+
+    With method=seq2seq (seq2seq2seq, pseudo_label) in the config or overrides, the baseline's
+    own stages are trained instead (--stage then names those).
 
     Each stage can run alone and reuses the earlier ones from the run folder; finished stages
     are skipped and an interrupted stage resumes from its last checkpoint. The resolved config,
@@ -43,13 +46,22 @@ def train(
     from slhsp.training.run import RunError
     from slhsp.training.stages import STAGES, run_stages
 
-    unknown = [s for s in stage if s not in STAGE_NAMES]
-    if unknown:
-        from slhsp.cli.errors import fail
+    def log(line: str) -> None:
+        typer.echo(line, err=True)
 
-        fail(f"unknown --stage {unknown[0]!r}; choose from {', '.join(STAGE_NAMES)}")
-    stages = STAGES if "all" in stage else tuple(s for s in STAGES if s in stage)
     with user_errors(ConfigError, RunError, EpisodeStoreError, FileNotFoundError, ValueError):
         resolved = load_config(config, overrides or [])
-        metrics = run_stages(resolved, out, stages, log=lambda line: typer.echo(line, err=True))
+        if resolved.method != "slhsp":  # a baseline (method=seq2seq, ...): its own stages
+            from slhsp.baselines.stages import train_baseline
+
+            wanted = None if "all" in stage else stage
+            metrics = train_baseline(resolved, out, wanted, log=log)
+        else:
+            unknown = [s for s in stage if s not in STAGE_NAMES]
+            if unknown:
+                raise ValueError(
+                    f"unknown --stage {unknown[0]!r}; choose from {', '.join(STAGE_NAMES)}"
+                )
+            stages = STAGES if "all" in stage else tuple(s for s in STAGES if s in stage)
+            metrics = run_stages(resolved, out, stages, log=log)
     typer.echo(json.dumps(metrics, indent=2))
