@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from slhsp.data.episode import Subtask
 from slhsp.envs.alfred.actions import execute
 from slhsp.envs.alfred.episodes import align_subtasks
 from slhsp.envs.alfred.geometry import FACING, GRID
@@ -48,8 +49,12 @@ def render_trial(
     annotation: int = 0,
     actions: Sequence[tuple[int, int]] | None = None,
     title: str | None = None,
+    subtasks: Sequence[Subtask] | None = None,
 ) -> Path:
-    """Draw ``trial`` (its expert, or ``actions`` as (action, class) pairs) to the PNG ``out``."""
+    """Draw ``trial`` (its expert, or ``actions`` as (action, class) pairs) to the PNG ``out``.
+
+    ``subtasks`` colour the steps instead of the annotation's (e.g. an agent's instructions).
+    """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
     from matplotlib.patches import Rectangle, Wedge
@@ -60,7 +65,8 @@ def render_trial(
         actions = list(zip(ids.tolist(), args.tolist(), strict=True))
     annotations = trial.annotations
     chosen = annotations[annotation] if annotations else None
-    subtasks = align_subtasks(trial, chosen)[0] if chosen is not None and trial.has_plan else ()
+    if subtasks is None:
+        subtasks = align_subtasks(trial, chosen)[0] if chosen is not None and trial.has_plan else ()
     step_subtask = np.zeros(len(actions), dtype=np.int64)
     for j, subtask in enumerate(subtasks):
         step_subtask[subtask.start : min(subtask.end + 1, len(actions))] = j
