@@ -55,7 +55,7 @@ def subtask_texts(
     episodes: Sequence[Episode],
     instructions: str = "plan",
     describer: Describer | None = None,
-    batch_size: int = 128,
+    batch_size: int = 512,
 ) -> list[list[str | None]]:
     """The text conditioning each ground-truth subtask (None: the describer ended the plan)."""
     check_source(instructions)
