@@ -1,4 +1,4 @@
-"""`slhsp demo`: the main job. For now: build a small BabyAI dataset and print its summary."""
+"""`slhsp demo`: the whole method end to end on BabyAI (the README's main command)."""
 
 from __future__ import annotations
 
@@ -16,25 +16,35 @@ def register(app: typer.Typer) -> None:
 
 def demo(
     out: Path = typer.Option(Path("runs/demo"), "--out", help="folder for the demo's files"),
-    level: str = typer.Option("BossLevel", "--level", help="BabyAI level"),
-    episodes: int = typer.Option(200, "--episodes", min=1, help="demonstrations to generate"),
-    seed: int = typer.Option(0, "--seed", min=0, help="dataset seed"),
-    workers: int | None = typer.Option(
-        None, "--workers", min=1, help="processes (default: all cores)"
-    ),
+    workers: int = typer.Option(0, "--workers", help="processes (0: one per core)"),
+    progress: bool = typer.Option(True, "--progress/--no-progress", help="progress bars"),
 ) -> None:
-    """Generate BabyAI bot demonstrations into OUT and print the dataset summary.
+    """BabyAI end to end: demonstrations, SLHSP (10 % and 100 %) and pseudo-label (10 %).
 
-    Interim main command until the full pipeline (train, evaluate, report) exists.
+    Generates BossLevel bot demonstrations (no download), trains the three runs, evaluates
+    each offline (v_exact) and online (v_subtask, v_task with PLW) on the valid split, prints
+    the comparison table and writes it with the plots (training curves, v_exact against
+    annotation, t-SNE of skills) into OUT. Running it again reuses what is done.
     """
-    from slhsp.envs.babyai.demos import report_path, write_demo_store
-    from slhsp.envs.babyai.levels import resolve_level, short_name
+    from slhsp.config import ConfigError
+    from slhsp.data.store import EpisodeStoreError
+    from slhsp.evaluation.runner import EvaluationError
+    from slhsp.experiments.demo import DEMO, demo_setup
+    from slhsp.experiments.sweep import run_experiment
+    from slhsp.training.run import RunError
 
-    with user_errors():
-        level_id = resolve_level(level)
-        store = out / f"babyai-{short_name(level_id)}-seed{seed}.npz"
-        demos = write_demo_store(level_id, episodes, seed, store, workers=workers)
-    typer.echo(f"BabyAI demonstrations -> {store}")
-    for line in demos.summary_lines():
-        typer.echo(f"  {line}")
-    typer.echo(f"  report: {report_path(store)}")
+    def say(line: str) -> None:
+        typer.echo(line, err=True)
+
+    errors = (ConfigError, RunError, EpisodeStoreError, EvaluationError, ValueError, OSError)
+    with user_errors(*errors):
+        setup = demo_setup(out, workers if workers > 0 else None, progress)
+        activity = run_experiment(DEMO, setup, say, folder=out)
+    typer.echo((out / "demo.md").read_text())
+    typer.echo(
+        f"demo: {sum(len(s) for _, s in activity.trained)} stage(s) trained, "
+        f"{len(activity.evaluated)} evaluation(s) computed, {activity.seconds:.0f} s; "
+        f"files in {out}:"
+    )
+    for path in activity.outputs:
+        typer.echo(f"  {path}")

@@ -55,7 +55,7 @@ def subtask_texts(
     episodes: Sequence[Episode],
     instructions: str = "plan",
     describer: Describer | None = None,
-    batch_size: int = 512,
+    batch_size: int = 256,
 ) -> list[list[str | None]]:
     """The text conditioning each ground-truth subtask (None: the describer ended the plan)."""
     check_source(instructions)
@@ -76,11 +76,19 @@ def subtask_texts(
         for e in episodes
         for j in range(len(e.subtasks))
     ]
-    written: list[str | None] = []
+    written: list[str | None] = [None] * len(queries)
     describer.eval()
-    for start in range(0, len(queries), batch_size):
-        chunk = queries[start : start + batch_size]
-        written += describer.next_instructions([g for g, _ in chunk], [p for _, p in chunk])
+    # batches of similar input length pad little
+    order = sorted(
+        range(len(queries)), key=lambda q: len(queries[q][0]) + sum(map(len, queries[q][1]))
+    )
+    for start in range(0, len(order), batch_size):
+        chunk = order[start : start + batch_size]
+        texts = describer.next_instructions(
+            [queries[q][0] for q in chunk], [queries[q][1] for q in chunk]
+        )
+        for q, text in zip(chunk, texts, strict=True):
+            written[q] = text
     texts: list[list[str | None]] = []
     offset = 0
     for episode in episodes:

@@ -1,0 +1,250 @@
+"""Doing one registry item: training a run's stages, or computing one evaluation, once.
+
+Finished work is recognised without redoing it:
+
+- a stage is finished when the trainer's ``done.json`` and weights are there (or, for the
+  ``segment`` and ``labels`` stages, their output file) and ``metrics.json`` has its entry;
+- an evaluation is finished when ``RUN/eval/<split>[-nav]-<part>.json`` holds its section with
+  a fingerprint (config, store, limit, settings and the weights of the networks the part
+  reads: :func:`~slhsp.experiments.registry.inference_stages`) equal to the current one. A
+  stage trained later that the part does not read (the describer, after a subtask
+  evaluation) does not make it stale.
+
+Online parts run through :func:`slhsp.evaluation.runner.evaluate_run` (one file per part,
+``tag`` = the part's name, so sections of different parts never drop each other). Offline
+``v_exact`` with plan texts is computed here with the networks it needs alone (SLHSP: skills
+and prior; the baselines: their policy), because the runner's offline part loads the whole
+agent and would need the describer (and the separator) trained first. ``tsne`` samples and
+embeds skills (:mod:`slhsp.viz.tsne`).
+"""
+
+from __future__ import annotations
+
+import json
+import shlex
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from slhsp.config import read_run_config
+from slhsp.data.episode import Episode
+from slhsp.data.store import load_episodes
+from slhsp.experiments.registry import EvalSpec, inference_stages, training_stages
+from slhsp.experiments.setup import Setup
+
+Log = Callable[[str], None]
+OUTPUT_FILES = {"segment": "segments.json", "labels": "pseudo_labels.json"}
+"""Stages without weights, and the file each writes."""
+TSNE_PER_KIND = 100
+TSNE_PERPLEXITY = 20.0
+
+
+def stage_finished(run_dir: Path, stage: str) -> bool:
+    """Whether ``stage`` finished in ``run_dir`` (weights or output file, and its metrics)."""
+    from slhsp.training.trainer import stage_done
+
+    metrics = run_dir / "metrics.json"
+    if not metrics.is_file():
+        return False
+    try:
+        recorded = stage in json.loads(metrics.read_text())
+    except json.JSONDecodeError:
+        return False
+    if stage in OUTPUT_FILES:
+        return recorded and (run_dir / OUTPUT_FILES[stage]).is_file()
+    return recorded and stage_done(run_dir, stage)
+
+
+def missing_stages(run_dir: Path, stages: Sequence[str]) -> list[str]:
+    """The stages of ``stages`` not finished in ``run_dir``."""
+    return [stage for stage in stages if not stage_finished(run_dir, stage)]
+
+
+def result_path(run_dir: Path, evaluation: EvalSpec) -> Path:
+    """The JSON file of an evaluation's result."""
+    return run_dir / "eval" / f"{evaluation.file_stem}.json"
+
+
+def _options(setup: Setup, evaluation: EvalSpec) -> Any:
+    from slhsp.evaluation.runner import EvaluationOptions
+
+    part = evaluation.part
+    return EvaluationOptions(
+        split=evaluation.split,
+        offline=part == "offline",
+        tasks=part == "tasks",
+        subtasks=part == "subtasks",
+        nav=evaluation.nav,
+        workers=setup.workers,
+        limit=setup.limit,
+        alfred_root=setup.alfred_root,
+        reuse=True,
+        sources=("plan",) if part == "offline" else ("plan", "human", "describer"),
+        tag=part,
+        progress=setup.progress,
+    )
+
+
+def current_fingerprint(setup: Setup, evaluation: EvalSpec) -> dict[str, Any]:
+    """What the evaluation's figures depend on now (the runner's fingerprint of its part)."""
+    from slhsp.evaluation.runner import fingerprint, split_store
+
+    run_dir = setup.run_dir(evaluation.run)
+    config = read_run_config(run_dir / "config.yaml")
+    store = split_store(run_dir, config, evaluation.split)
+    part = "offline" if evaluation.part in ("offline", "tsne") else evaluation.part
+    record = fingerprint(run_dir, store, _options(setup, evaluation), part)
+    if evaluation.part == "tsne":
+        record["sources"] = ["tsne", TSNE_PER_KIND, TSNE_PERPLEXITY]
+    return record
+
+
+def same_inputs(stored: Any, current: dict[str, Any], stages: Sequence[str]) -> bool:
+    """Whether two fingerprints agree, comparing only the weights of ``stages``."""
+    if not isinstance(stored, dict):
+        return False
+
+    def relevant(record: dict[str, Any]) -> dict[str, Any]:
+        weights = record.get("weights", {})
+        return {**record, "weights": {s: weights.get(s) for s in stages}}
+
+    return relevant(stored) == relevant(current)
+
+
+def read_section(path: Path, part: str) -> dict[str, Any] | None:
+    """The ``part`` section of a result file (None when absent or unreadable)."""
+    if not path.is_file():
+        return None
+    try:
+        value = json.loads(path.read_text())
+    except json.JSONDecodeError:
+        return None
+    section = value.get(part) if isinstance(value, dict) else None
+    return section if isinstance(section, dict) else None
+
+
+def evaluation_done(setup: Setup, evaluation: EvalSpec) -> bool:
+    """Whether a current result of ``evaluation`` is on disk."""
+    run_dir = setup.run_dir(evaluation.run)
+    if missing_stages(run_dir, training_stages(evaluation.run.method, evaluation.part)):
+        return False
+    section = read_section(result_path(run_dir, evaluation), evaluation.part)
+    if section is None:
+        return False
+    stages = inference_stages(evaluation.run.method, evaluation.part)
+    return same_inputs(section.get("fingerprint"), current_fingerprint(setup, evaluation), stages)
+
+
+def run_evaluation(setup: Setup, evaluation: EvalSpec, log: Log) -> None:
+    """Compute ``evaluation`` and write its result file."""
+    run_dir = setup.run_dir(evaluation.run)
+    if evaluation.part in ("tasks", "subtasks"):
+        from slhsp.evaluation.runner import evaluate_run
+
+        words = ["slhsp", "evaluate", "--run", str(run_dir), "--split", evaluation.split]
+        words += ["--online" if evaluation.part == "tasks" else "--subtasks", "--reuse"]
+        words += ["--nav"] if evaluation.nav else []
+        words += ["--tag", evaluation.part, "--workers", str(setup.workers)]
+        words += ["--limit", str(setup.limit)] if setup.limit is not None else []
+        evaluate_run(run_dir, _options(setup, evaluation), shlex.join(words), log)
+        return
+    started = time.perf_counter()
+    episodes = split_episodes(setup, evaluation)
+    if evaluation.part == "offline":
+        section = offline_section(run_dir, episodes, log)
+    else:
+        from slhsp.viz.tsne import tsne_section
+
+        section = tsne_section(run_dir, episodes, TSNE_PER_KIND, TSNE_PERPLEXITY, seed=0)
+    section["seconds"] = round(time.perf_counter() - started, 2)
+    section["fingerprint"] = current_fingerprint(setup, evaluation)
+    record = {
+        "run": str(run_dir),
+        "method": evaluation.run.method,
+        "split": evaluation.split,
+        "episodes": len(episodes),
+        "limit": setup.limit,
+        "seed": evaluation.run.seed,
+        "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        evaluation.part: section,
+    }
+    from slhsp.evaluation.report import write_json
+
+    write_json(result_path(run_dir, evaluation), record)
+
+
+def split_episodes(setup: Setup, evaluation: EvalSpec) -> list[Episode]:
+    """The episodes of the evaluation's split (the first ``--limit``)."""
+    from slhsp.evaluation.runner import split_store
+
+    run_dir = setup.run_dir(evaluation.run)
+    config = read_run_config(run_dir / "config.yaml")
+    episodes = load_episodes(split_store(run_dir, config, evaluation.split))[: setup.limit]
+    return [e for e in episodes if e.is_segmented]
+
+
+def offline_section(run_dir: Path, episodes: Sequence[Episode], log: Log) -> dict[str, Any]:
+    """Offline ``v_exact`` with plan-text instructions, in the runner's section layout."""
+    from slhsp.evaluation.offline import evaluate_offline
+
+    (result,) = evaluate_offline(offline_predictor(run_dir), episodes, ("plan",), log)
+    return {"sources": {"plan": result.metrics}}
+
+
+def offline_predictor(run_dir: Path) -> Callable[[Sequence[Episode], str], Any]:
+    """Teacher-forced predictions from the networks offline ``v_exact`` needs, and no others."""
+    from slhsp.policy import run_method
+
+    method = run_method(run_dir)
+    if method == "slhsp":
+        from slhsp.evaluation.teacher_forcing import slhsp_teacher_forced
+        from slhsp.training.run import load_models
+
+        models = load_models(run_dir, "cpu", ("skills", "prior"))
+        return lambda episodes, source: slhsp_teacher_forced(models, episodes, source)
+    return _policy_predictor(run_dir, method)
+
+
+def _policy_predictor(run_dir: Path, method: str) -> Callable[[Sequence[Episode], str], Any]:
+    """A baseline's text-conditioned policy alone (no separator, no describer)."""
+    from slhsp.baselines.network import build_policy
+    from slhsp.baselines.stages import POLICY
+    from slhsp.baselines.teacher_forcing import teacher_forced_predictions
+    from slhsp.data.text import encode_texts
+    from slhsp.evaluation.teacher_forcing import subtask_texts
+    from slhsp.training.run import load_models, require_stage
+    from slhsp.training.trainer import load_weights
+
+    models = load_models(run_dir, "cpu", ())
+    space, limit = models.spaces.action, models.config.model.max_text_tokens
+    policy = build_policy(
+        models.spaces.observation, space, len(models.tokenizer), models.config.model
+    )
+    load_weights(policy, require_stage(run_dir, POLICY, "offline v_exact"))
+    policy.eval()
+    cache: dict[str, tuple[int, ...]] = {}
+
+    def text_ids(text: str) -> tuple[int, ...]:
+        if text not in cache:
+            cache[text] = tuple(encode_texts(models.tokenizer, [text], limit)[0])
+        return cache[text]
+
+    def predict(episodes: Sequence[Episode], source: str) -> Any:
+        texts = None if method == "seq2seq" else subtask_texts(episodes, source)
+        return teacher_forced_predictions(policy, episodes, text_ids, texts, space, "cpu")
+
+    return predict
+
+
+def metrics_of(setup: Setup, evaluation: EvalSpec) -> dict[str, Any] | None:
+    """The figures of a finished evaluation (None when it is not done)."""
+    run_dir = setup.run_dir(evaluation.run)
+    section = read_section(result_path(run_dir, evaluation), evaluation.part)
+    if section is None or not evaluation_done(setup, evaluation):
+        return None
+    if evaluation.part == "offline":
+        return section["sources"]["plan"]
+    if evaluation.part == "tsne":
+        return section
+    return section["metrics"]

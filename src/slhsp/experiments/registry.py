@@ -1,0 +1,180 @@
+"""The run registry: which trained runs and which evaluations each experiment needs.
+
+A run is one method trained with one annotation setting and one seed (:class:`RunSpec`); its
+folder name ``<method>-seg<S>-ann<A>-s<seed>`` is the same in every experiment, so table2,
+table3 and fig4 share the runs they have in common. An evaluation (:class:`EvalSpec`) is one
+part of one run on one split:
+
+- ``offline``: teacher-forced ``v_exact`` with plan-text instructions (Eq. 12);
+- ``tasks``: online ``v_task`` and PLW of the full agent (``nav``: the "+nav" variant);
+- ``subtasks``: online ``v_subtask`` of the low-level policy after each expert prefix;
+- ``tsne``: skill-prior and skill-posterior samples (Figure 5), computed when plotting.
+
+Each part needs some training stages (:func:`training_stages`: what must be trained first)
+and reads some networks (:func:`inference_stages`: the weights its figures depend on). A run
+is trained only up to what its evaluations need; offline ``v_exact`` with plan texts needs no
+describer (SLHSP up to ``prior``, seq2seq2seq only its ``policy``, pseudo-label up to
+``policy``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from slhsp.methods import method_stages
+
+PARTS = ("offline", "tasks", "subtasks", "tsne")
+METHOD_NAMES = {
+    "slhsp": "SLHSP",
+    "pseudo_label": "pseudo-label",
+    "seq2seq": "seq2seq",
+    "seq2seq2seq": "seq2seq2seq",
+}
+"""How tables name each method (pseudo-label: the (SL)^3-style baseline)."""
+
+_TRAINING = {
+    ("slhsp", "offline"): ("separator", "segment", "skills", "prior"),
+    ("slhsp", "tsne"): ("separator", "segment", "skills", "prior"),
+    ("slhsp", "subtasks"): ("separator", "segment", "skills", "prior"),
+    ("slhsp", "tasks"): ("separator", "segment", "skills", "prior", "describer"),
+    ("seq2seq", "offline"): ("policy",),
+    ("seq2seq", "subtasks"): ("policy",),
+    ("seq2seq", "tasks"): ("policy",),
+    ("seq2seq2seq", "offline"): ("policy",),
+    ("seq2seq2seq", "subtasks"): ("separator", "policy"),
+    ("seq2seq2seq", "tasks"): ("separator", "policy", "describer"),
+    ("pseudo_label", "offline"): ("separator", "segment", "labeler", "labels", "policy"),
+    ("pseudo_label", "subtasks"): ("separator", "segment", "labeler", "labels", "policy"),
+    ("pseudo_label", "tasks"): ("separator", "segment", "labeler", "labels", "policy", "describer"),
+}
+_INFERENCE = {
+    ("slhsp", "offline"): ("skills", "prior"),
+    ("slhsp", "tsne"): ("skills", "prior"),
+    ("slhsp", "subtasks"): ("separator", "skills", "prior"),
+    ("slhsp", "tasks"): ("separator", "skills", "prior", "describer"),
+    ("seq2seq", "offline"): ("policy",),
+    ("seq2seq", "subtasks"): ("policy",),
+    ("seq2seq", "tasks"): ("policy",),
+    ("seq2seq2seq", "offline"): ("policy",),
+    ("seq2seq2seq", "subtasks"): ("separator", "policy"),
+    ("seq2seq2seq", "tasks"): ("separator", "policy", "describer"),
+    ("pseudo_label", "offline"): ("policy",),
+    ("pseudo_label", "subtasks"): ("separator", "policy"),
+    ("pseudo_label", "tasks"): ("separator", "policy", "describer"),
+}
+
+
+def percent_text(value: float) -> str:
+    """``10.0`` -> ``"10"``, ``0.5`` -> ``"0.5"`` (as run names and tables write percentages)."""
+    return f"{value:g}"
+
+
+@dataclass(frozen=True, order=True)
+class RunSpec:
+    """One method trained with seg % / ann % of the train trajectories and one seed."""
+
+    method: str
+    seg: float
+    ann: float
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.method not in METHOD_NAMES:
+            raise ValueError(f"unknown method {self.method!r}; methods: {', '.join(METHOD_NAMES)}")
+        for name, value in (("seg", self.seg), ("ann", self.ann)):
+            if not 0 < value <= 100:
+                raise ValueError(f"{name} must be a percentage in (0, 100], got {value}")
+
+    @property
+    def name(self) -> str:
+        """The run folder's name, shared by every experiment."""
+        return f"{self.method}-seg{percent_text(self.seg)}-ann{percent_text(self.ann)}-s{self.seed}"
+
+    @property
+    def setting(self) -> tuple[str, float, float]:
+        """(method, seg, ann): what the seeds of one table row share."""
+        return (self.method, self.seg, self.ann)
+
+    def overrides(self) -> list[str]:
+        """The ``key=value`` overrides that make this run from a preset."""
+        return [
+            f"method={self.method}",
+            f"seed={self.seed}",
+            f"data.seg_percent={self.seg:g}",
+            f"data.ann_percent={self.ann:g}",
+        ]
+
+
+def setting_label(method: str, seg: float, ann: float, nav: bool = False) -> str:
+    """A table row's name: "SLHSP (10 %)", "SLHSP + nav (10 %)", "SLHSP (10 % seg + 1 % ann)"."""
+    name = METHOD_NAMES[method] + (" + nav" if nav else "")
+    if seg == ann:
+        return f"{name} ({percent_text(ann)} %)"
+    return f"{name} ({percent_text(seg)} % seg + {percent_text(ann)} % ann)"
+
+
+@dataclass(frozen=True, order=True)
+class EvalSpec:
+    """One part of one run evaluated on one split."""
+
+    run: RunSpec
+    split: str
+    part: str
+    nav: bool = False
+
+    def __post_init__(self) -> None:
+        if self.part not in PARTS:
+            raise ValueError(f"unknown evaluation part {self.part!r}; parts: {', '.join(PARTS)}")
+        if self.nav and self.part != "tasks":
+            raise ValueError("+nav applies to the online task evaluation only")
+        if (self.run.method, self.part) not in _TRAINING:
+            raise ValueError(f"{self.run.method} has no {self.part} evaluation")
+
+    @property
+    def name(self) -> str:
+        """For progress lines and the dry-run listing."""
+        return f"{self.run.name} {self.split} {self.part}{' +nav' if self.nav else ''}"
+
+    @property
+    def file_stem(self) -> str:
+        """Base name of the result file in ``RUN/eval/``."""
+        return f"{self.split}{'-nav' if self.nav else ''}-{self.part}"
+
+
+def training_stages(method: str, part: str) -> tuple[str, ...]:
+    """The stages ``method`` must have trained before ``part`` can be evaluated."""
+    return _TRAINING[(method, part)]
+
+
+def inference_stages(method: str, part: str) -> tuple[str, ...]:
+    """The trained networks whose weights ``part``'s figures depend on."""
+    return _INFERENCE[(method, part)]
+
+
+def stages_to_train(evaluations: Sequence[EvalSpec]) -> dict[RunSpec, tuple[str, ...]]:
+    """Each run of ``evaluations`` (in order of first use) with the union of the stages its
+    evaluations need, in pipeline order."""
+    needed: dict[RunSpec, set[str]] = {}
+    for evaluation in evaluations:
+        wanted = training_stages(evaluation.run.method, evaluation.part)
+        needed.setdefault(evaluation.run, set()).update(wanted)
+    return {
+        run: tuple(s for s in method_stages(run.method) if s in stages)
+        for run, stages in needed.items()
+    }
+
+
+def main_split(env: str) -> str:
+    """The split of the single-split experiments: ALFRED's valid_unseen, BabyAI's valid."""
+    return "valid_unseen" if env == "alfred" else "valid"
+
+
+def task_splits(env: str) -> tuple[str, ...]:
+    """Table 2's splits, in the paper's column order (unseen, then seen)."""
+    return ("valid_unseen", "valid_seen") if env == "alfred" else ("valid",)
+
+
+def has_navigator(env: str) -> bool:
+    """Whether the environment has a navigator for the "+nav" variant (BabyAI has none)."""
+    return env == "alfred"

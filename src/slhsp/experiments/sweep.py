@@ -1,0 +1,137 @@
+"""Running an experiment: data, then each run's stages and evaluations, then its files.
+
+:func:`run_experiment` makes the missing episode stores, then for each run the experiment
+needs (in the order its evaluations first use them) trains the stages that are not finished
+(:func:`slhsp.methods.train_method`, which resumes an interrupted stage from its checkpoint)
+and computes its evaluations that have no current result. Finished work is neither redone nor
+rewritten, so an experiment can be stopped at any point and started again. Last, the
+experiment's tables and figures are written from whatever results are on disk (missing ones
+show as "-"). :func:`plan_lines` lists all of it, done or to do, without doing anything.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from slhsp.experiments.jobs import evaluation_done, missing_stages, run_evaluation
+from slhsp.experiments.registry import EvalSpec, RunSpec, stages_to_train
+from slhsp.experiments.setup import Setup, missing_stores, prepare_stores
+
+Log = Callable[[str], None]
+Writer = Callable[[Setup, Path, Log], list[Path]]
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """A named experiment: the evaluations it needs and the files it writes from them."""
+
+    name: str
+    summary: str
+    evaluations: Callable[[str, Sequence[int]], list[EvalSpec]]
+    write: Writer
+
+
+@dataclass
+class Activity:
+    """What one invocation actually did (empty lists: everything was reused)."""
+
+    trained: list[tuple[str, tuple[str, ...]]] = field(default_factory=list)
+    evaluated: list[str] = field(default_factory=list)
+    stores: list[str] = field(default_factory=list)
+    outputs: list[Path] = field(default_factory=list)
+    seconds: float = 0.0
+
+
+def output_folder(experiment: Experiment, setup: Setup) -> Path:
+    """Where an experiment's tables and figures go: ``<root>/<name>/``."""
+    return setup.root / experiment.name
+
+
+def plan_lines(experiment: Experiment, setup: Setup) -> list[str]:
+    """The dry run: every store, run (stages) and evaluation, each marked done or to do."""
+    evaluations = experiment.evaluations(setup.env, setup.seed_list)
+    needed = stages_to_train(evaluations)
+    absent = set(missing_stores(setup))
+    lines = [
+        f"experiment {experiment.name}: {experiment.summary}",
+        f"env {setup.env}, preset {setup.preset}, {setup.seeds} seed(s), "
+        f"results in {output_folder(experiment, setup)}, runs in {setup.runs_dir}",
+        "data:",
+    ]
+    for split, path in setup.stores().items():
+        lines.append(f"  [{'todo' if split in absent else 'done'}] {split}: {path}")
+    todo_stages = 0
+    lines.append(f"runs ({len(needed)}):")
+    for run, stages in needed.items():
+        missing = missing_stages(setup.run_dir(run), stages)
+        todo_stages += len(missing)
+        state = "done" if not missing else "todo"
+        detail = ", ".join(stages) if not missing else "to train: " + ", ".join(missing)
+        lines.append(f"  [{state}] {run.name}: {detail}")
+    pending = 0
+    lines.append(f"evaluations ({len(evaluations)}):")
+    for evaluation in evaluations:
+        done = not absent and evaluation_done(setup, evaluation)
+        pending += not done
+        lines.append(f"  [{'done' if done else 'todo'}] {evaluation.name}")
+    lines.append(
+        f"to do: {len(absent)} store(s), {todo_stages} stage(s) in "
+        f"{sum(bool(missing_stages(setup.run_dir(r), s)) for r, s in needed.items())} run(s), "
+        f"{pending} evaluation(s)"
+    )
+    return lines
+
+
+def run_experiment(
+    experiment: Experiment,
+    setup: Setup,
+    log: Log,
+    folder: Path | None = None,
+    report_only: bool = False,
+) -> Activity:
+    """Do what ``experiment`` still needs and write its files (see the module docstring)."""
+    started = time.perf_counter()
+    activity = Activity()
+    evaluations = experiment.evaluations(setup.env, setup.seed_list)
+    if not report_only:
+        activity.stores = missing_stores(setup)
+        prepare_stores(setup, log)
+        needed = stages_to_train(evaluations)
+        for index, (run, stages) in enumerate(needed.items(), 1):
+            prefix = f"[run {index}/{len(needed)}] {run.name}"
+            _train(setup, run, stages, prefix, log, activity)
+            own = [e for e in evaluations if e.run == run]
+            for evaluation in own:
+                if evaluation_done(setup, evaluation):
+                    log(f"{prefix}: {evaluation.split} {evaluation.part}"
+                        f"{' +nav' if evaluation.nav else ''}: done (reused)")  # fmt: skip
+                    continue
+                log(f"{prefix}: evaluating {evaluation.split} {evaluation.part}"
+                    f"{' +nav' if evaluation.nav else ''}")  # fmt: skip
+                run_evaluation(setup, evaluation, log)
+                activity.evaluated.append(evaluation.name)
+    out = folder or output_folder(experiment, setup)
+    log(f"{experiment.name}: writing tables and figures into {out}")
+    activity.outputs = experiment.write(setup, out, log)
+    activity.seconds = time.perf_counter() - started
+    return activity
+
+
+def _train(
+    setup: Setup, run: RunSpec, stages: tuple[str, ...], prefix: str, log: Log, activity: Activity
+) -> None:
+    run_dir = setup.run_dir(run)
+    missing = missing_stages(run_dir, stages)
+    if not missing:
+        log(f"{prefix}: trained ({', '.join(stages)}), reused")
+        return
+    from slhsp.methods import train_method
+
+    log(f"{prefix}: training {', '.join(missing)} into {run_dir}")
+    started = time.perf_counter()
+    train_method(setup.config(run), run_dir, stages, log)
+    log(f"{prefix}: trained in {time.perf_counter() - started:.0f} s")
+    activity.trained.append((run.name, tuple(missing)))
