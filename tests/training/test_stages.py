@@ -11,7 +11,6 @@ from pathlib import Path
 import pytest
 
 from slhsp.config import load_config
-from slhsp.data.sparse import sparse_split
 from slhsp.data.text import load_tokenizer
 from slhsp.training.run import RunError, Spaces, load_models
 from slhsp.training.segment import boundary_scores, ends_from_probabilities
@@ -55,26 +54,27 @@ def test_run_folder_holds_config_split_tokenizer_spaces_and_weights(
     assert models.describer is not None and models.separator is not None
 
 
-def test_tokenizer_is_trained_on_train_goals_and_annotated_instructions_only(
+def test_tokenizer_is_trained_on_all_train_text_and_shared_by_annotation_settings(
     tmp_path: Path,
 ) -> None:
     train = synthetic_episodes(10)
-    config = load_config("tiny", ["data.ann_percent=10"])  # one annotated trajectory
-    ann = sparse_split(train, 50, 10, config.seed).ann
     marked = [
         replace(
             e,
             goal=f"{e.goal} zanzibar",
-            subtasks=tuple(replace(s, instruction=f"quokka {s.instruction}") for s in e.subtasks)
-            if e.trajectory_id not in ann
-            else e.subtasks,
+            subtasks=tuple(replace(s, instruction=f"quokka {s.instruction}") for s in e.subtasks),
         )
         for e in train
     ]
-    prepare_run(config, tmp_path, train=marked, valid={}, spaces=SPACES)
-    tokenizer = load_tokenizer(tmp_path / "tokenizer.json")
-    assert tokenizer.tokenize("zanzibar") == ["▁zanzibar"]  # every goal is train text
-    assert len(tokenizer.tokenize("quokka")) > 2  # only unannotated instructions have it
+    vocabularies = []
+    for ann in (10, 100):
+        config = load_config("tiny", [f"data.ann_percent={ann}"])
+        prepare_run(config, tmp_path / str(ann), train=marked, valid={}, spaces=SPACES)
+        tokenizer = load_tokenizer(tmp_path / str(ann) / "tokenizer.json")
+        assert tokenizer.tokenize("zanzibar") == ["▁zanzibar"]  # goals are train text
+        assert tokenizer.tokenize("quokka") == ["▁quokka"]  # so are all instructions
+        vocabularies.append(tokenizer.get_vocab())
+    assert vocabularies[0] == vocabularies[1]
 
 
 def test_synthetic_pipeline_learns_boundaries_actions_and_plans(synthetic_run: Path) -> None:

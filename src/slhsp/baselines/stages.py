@@ -32,7 +32,6 @@ from __future__ import annotations
 
 import sys
 import time
-import zlib
 from collections.abc import Callable, Sequence
 from dataclasses import replace
 from pathlib import Path
@@ -77,11 +76,12 @@ from slhsp.training.stages import (  # _finished, _record: SLHSP's stage bookkee
     _record,
     describer_stage,
     prepare_run,
+    seed_initialisation,
     segment_stage,
     separator_stage,
     unannotated_set,
 )
-from slhsp.training.trainer import derived_seed, load_weights, seed_everything
+from slhsp.training.trainer import load_weights
 
 POLICY, LABELER, LABELS = "policy", "labeler", "labels"
 PSEUDO_LABELS = "pseudo_labels.json"
@@ -157,12 +157,6 @@ def _stage_functions(method: str) -> dict[str, Callable[[Run], None]]:
 # ---- helpers --------------------------------------------------------------------------------
 
 
-def _seed_initialisation(run: Run, stage: str) -> None:
-    """Seed the generators from (run seed, stage) before a network is built, so its initial
-    weights do not depend on what the process did before (a stage run alone trains alike)."""
-    seed_everything(derived_seed(run.config.seed, zlib.crc32(stage.encode())), run.device)
-
-
 def _train_stage(
     run: Run,
     stage: str,
@@ -209,7 +203,7 @@ def policy_job(run: Run) -> StageJob:
     """The policy, its cross-entropy and its examples (optimised by the ``skills`` section)."""
     cfg = run.config
     examples = policy_examples(run)
-    _seed_initialisation(run, POLICY)
+    seed_initialisation(run, POLICY)
     model = build_policy(run.spaces.observation, run.spaces.action, run.vocab_size, cfg.model)
     return StageJob(POLICY, model, _own_loss, examples, collate_policy, cfg.skills, step_units)
 
@@ -270,7 +264,7 @@ def labeler_job(run: Run) -> StageJob:
     annotated = run.split.annotated(run.train)
     if not annotated:
         raise RunError("the ann subset is empty: raise data.ann_percent")
-    _seed_initialisation(run, LABELER)
+    seed_initialisation(run, LABELER)
     labeler = Labeler.for_run(run.config, run.spaces, run.tokenizer)
     return StageJob(
         LABELER,

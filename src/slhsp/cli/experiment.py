@@ -82,4 +82,3 @@ def experiment(
     if markdown:
         typer.echo("")
         typer.echo(markdown[0].read_text())
-

@@ -1,4 +1,6 @@
 # cpu: the whole pipeline on symbolic ALFRED train (10 % annotations) in under an hour on 2 cores.
+# max_steps: the step counts of the 10 % setting, so that 20-100 % seg or ann cost about the same
+# (fewer epochs over more trajectories); they do not change the 10 % setting.
 data:
   env: alfred
   train: data/alfred/train.npz
@@ -22,6 +24,7 @@ separator:
   lr: 0.001
   lr_final: 0.0001
   decay_epoch: 6
+  max_steps: 1100
 skills:
   epochs: 8
   batch_size: 16
@@ -35,6 +38,7 @@ prior:
   lr: 0.001
   lr_final: 0.0001
   decay_epoch: 15
+  max_steps: 4400
 describer:
   epochs: 8
   batch_size: 32
@@ -46,6 +50,7 @@ describer:
   n_heads: 4
   d_ff: 256
   max_new_tokens: 32
+  max_steps: 4100
 trainer:
   checkpoint_every: 500
   log_every: 50

@@ -34,20 +34,29 @@ FIG4_LINES = ("seq2seq", "seq2seq2seq")
 
 
 def fig4_evaluations(env: str, seeds: Sequence[int]) -> list[EvalSpec]:
-    """Offline evaluations: SLHSP and pseudo-label at each fraction, the flat baselines at 100."""
+    """Offline evaluations: SLHSP and pseudo-label at each fraction, the flat baselines at 100.
+
+    In the order they are run: the 10 % and 100 % settings (which the paper's findings compare)
+    for every seed first, then the other fractions, so a sweep stopped early has the former.
+    """
     split = main_split(env)
-    curves = [
-        EvalSpec(RunSpec(method, x, x, seed), split, "offline")
-        for seed in seeds
-        for method in FIG4_CURVES
-        for x in FIG4_FRACTIONS
-    ]
+    first = [x for x in FIG4_FRACTIONS if x in (10, 100)]
+    rest = [x for x in FIG4_FRACTIONS if x not in first]
+
+    def curves(fractions: Sequence[float]) -> list[EvalSpec]:
+        return [
+            EvalSpec(RunSpec(method, x, x, seed), split, "offline")
+            for seed in seeds
+            for x in fractions
+            for method in FIG4_CURVES
+        ]
+
     lines = [
         EvalSpec(RunSpec(method, 100, 100, seed), split, "offline")
         for seed in seeds
         for method in FIG4_LINES
     ]
-    return curves + lines
+    return curves(first) + lines + curves(rest)
 
 
 def write_fig4(setup: Setup, folder: Path, log: Log) -> list[Path]:

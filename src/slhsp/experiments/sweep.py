@@ -3,7 +3,9 @@
 :func:`run_experiment` makes the missing episode stores, then for each run the experiment
 needs (in the order its evaluations first use them) trains the stages that are not finished
 (:func:`slhsp.methods.train_method`, which resumes an interrupted stage from its checkpoint)
-and computes its evaluations that have no current result. Finished work is neither redone nor
+and computes its evaluations that have no current result; stages that read no instruction
+are taken from a sibling run that trained them on the same inputs
+(:mod:`slhsp.experiments.sharing`). Finished work is neither redone nor
 rewritten, so an experiment can be stopped at any point and started again. Last, the
 experiment's tables and figures are written from whatever results are on disk (missing ones
 show as "-"). :func:`plan_lines` lists all of it, done or to do, without doing anything.
@@ -128,10 +130,14 @@ def _train(
     if not missing:
         log(f"{prefix}: trained ({', '.join(stages)}), reused")
         return
+    from slhsp.experiments.sharing import share_stages
     from slhsp.methods import train_method
 
+    config = setup.config(run)
+    share_stages(config, run_dir, missing, setup.runs_dir, lambda line: log(f"{prefix}: {line}"))
+    missing = missing_stages(run_dir, stages)
     log(f"{prefix}: training {', '.join(missing)} into {run_dir}")
     started = time.perf_counter()
-    train_method(setup.config(run), run_dir, stages, log)
+    train_method(config, run_dir, stages, log)
     log(f"{prefix}: trained in {time.perf_counter() - started:.0f} s")
     activity.trained.append((run.name, tuple(missing)))

@@ -1,8 +1,11 @@
 """The training stages of SLHSP, each runnable alone on a run folder (``training/run.py``).
 
 ``prepare_run`` loads the train episodes, applies the sparse split (written to ``split.json``)
-and trains the tokenizer on train text only: the goals of every train episode and the
-instructions (human and plan form) of the annotated subset. Then, in order:
+and trains the tokenizer on train text only: the goals and instructions (human and plan form)
+of every train episode. The vocabulary plays the part of t5-small's pretrained one in the
+paper: it is fixed for a dataset, so every annotation setting shares it (and stages that read
+no instruction are the same for every ann fraction); no network ever sees the instruction of
+a trajectory outside the ann subset. Then, in order:
 
 1. ``separator``: pi_se on the seg subset (boundaries, no instructions), class-weighted BCE;
    unless ``separator.threshold`` is set, ``holdout_percent`` of the seg trajectories are kept
@@ -34,6 +37,7 @@ import math
 import resource
 import sys
 import time
+import zlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -91,7 +95,14 @@ from slhsp.training.segment import (
     ends_from_probabilities,
     predict_ends,
 )
-from slhsp.training.trainer import TrainResult, fit, load_weights, stage_done
+from slhsp.training.trainer import (
+    TrainResult,
+    derived_seed,
+    fit,
+    load_weights,
+    seed_everything,
+    stage_done,
+)
 from slhsp.training.validation import (
     decoder_figures,
     describer_figures,
@@ -203,7 +214,7 @@ def prepare_run(
         _write_or_check(folder / SPLIT, record)
         if not (folder / TOKENIZER).is_file():
             texts = [e.goal for e in train]
-            for episode in split.annotated(train):
+            for episode in train:
                 for subtask in episode.subtasks:
                     texts += [subtask.instruction or "", subtask.plan_text or ""]
             save_tokenizer(train_tokenizer(texts, config.model.vocab_size), folder / TOKENIZER)
@@ -303,6 +314,13 @@ class StageJob:
             run.config.trainer, run.folder, run.config.seed, lengths=self.lengths,
             count_units=self.units,
         )  # fmt: skip
+
+
+def seed_initialisation(run: Run, stage: str) -> None:
+    """Seed the generators from (run seed, stage) before a network is built, so its initial
+    weights do not depend on what the process did before (a stage run alone, or in a sweep
+    after other runs, trains alike)."""
+    seed_everything(derived_seed(run.config.seed, zlib.crc32(stage.encode())), run.device)
 
 
 def _finished(run: Run, stage: str, trained: bool = True) -> bool:
@@ -435,6 +453,7 @@ def separator_job(run: Run, episodes: Sequence[Episode] | None = None) -> StageJ
         SeparatorExample(**steps_of(e), goal=run.text_ids(e.goal), labels=e.boundaries())
         for e in episodes
     ]
+    seed_initialisation(run, "separator")
     model = build_separator(cfg, run.spaces, run.vocab_size)
     model.class_weights.copy_(inverse_frequency_weights(e.labels for e in examples))
     return StageJob("separator", model, _separator_loss, examples, collate_separator, cfg.separator)
@@ -541,6 +560,7 @@ def skills_stage(run: Run) -> None:
 def skills_job(run: Run, examples: list[SkillExample]) -> StageJob:
     """The skill VAE, the negative ELBO of Eq. 5 and the segmented trajectories of D."""
     cfg = run.config
+    seed_initialisation(run, "skills")
     model = build_skills(cfg, run.spaces, run.vocab_size)
     beta, estimator = cfg.skills.beta, cfg.skills.kl_estimator
 
@@ -630,6 +650,7 @@ def prior_job(run: Run, skills: Any) -> StageJob:
         for episode, (mean, std) in zip(annotated, targets, strict=True)
         for j, s in enumerate(episode.subtasks)
     ]
+    seed_initialisation(run, "prior")
     prior = build_prior(cfg, run.vocab_size)
     return StageJob("prior", prior, _prior_loss, examples, collate_prior, cfg.prior, units=None)
 
@@ -698,6 +719,7 @@ def describer_job(run: Run) -> StageJob:
     annotated = run.split.annotated(run.train)
     if not annotated:
         raise RunError("the ann subset is empty: raise data.ann_percent")
+    seed_initialisation(run, "describer")
     describer = Describer.build(cfg.describer, run.tokenizer)
     examples = describer_examples(describer, annotated)
 
