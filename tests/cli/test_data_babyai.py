@@ -1,4 +1,4 @@
-"""`slhsp data babyai` and the interim `slhsp demo`: output, files, errors."""
+"""`slhsp data babyai`: output, files, errors."""
 
 from __future__ import annotations
 
@@ -31,29 +31,3 @@ def test_data_babyai_rejects_an_unknown_level(tmp_path: Path) -> None:
     assert result.exit_code == 2
     assert "unknown BabyAI level 'Nope'" in result.output and "BossLevel" in result.output
     assert not out.exists()
-
-
-def test_demo_builds_a_dataset_and_prints_its_summary(tmp_path: Path) -> None:
-    result = runner.invoke(
-        app,
-        [
-            "demo",
-            "--out",
-            str(tmp_path),
-            "--episodes",
-            "2",
-            "--level",
-            "SynthSeq",
-            "--workers",
-            "1",
-        ],
-    )
-    assert result.exit_code == 0, result.output
-    for needle in (
-        "episodes: 2 stored of 2",
-        "mean length:",
-        "subtasks per episode:",
-        "bot success:",
-    ):
-        assert needle in result.output
-    assert len(load_episodes(tmp_path / "babyai-SynthSeq-seed0.npz")) == 2
