@@ -36,6 +36,8 @@ def demo_output(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
 def test_the_demo_prints_a_filled_comparison_table(demo_output: tuple[Path, str]) -> None:
     out, output = demo_output
     assert "| SLHSP (10 %) |" in output and "| pseudo-label (10 %) |" in output
+    for needle in ("bot success:", "mean length:", "subtasks per episode:"):
+        assert needle in output  # the dataset summary of each generated store
     with (out / "demo.csv").open() as handle:
         rows = list(csv.DictReader(handle))
     assert [r["model"] for r in rows] == ["SLHSP (10 %)", "SLHSP (100 %)", "pseudo-label (10 %)"]

@@ -16,20 +16,20 @@ model:
   max_text_tokens: 32
   vocab_size: 300
 separator:
-  epochs: 8
+  epochs: 20
   batch_size: 16
   lr: 0.002
   lr_final: 0.0005
-  decay_epoch: 6
-  max_steps: 300
-skills:
-  epochs: 4
-  batch_size: 16
-  lr: 0.002
-  lr_final: 0.0005
-  decay_epoch: 3
-  beta: 0.01
+  decay_epoch: 15
   max_steps: 400
+skills:
+  epochs: 12
+  batch_size: 16
+  lr: 0.002
+  lr_final: 0.0005
+  decay_epoch: 9
+  beta: 0.01
+  max_steps: 800
 prior:
   epochs: 20
   batch_size: 64

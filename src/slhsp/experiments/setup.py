@@ -169,6 +169,8 @@ def _generate_babyai(setup: Setup, split: str, path: Path, log: Log) -> None:
         level, count, seed, path, workers=setup.workers, progress=setup.progress
     )
     log(f"data: {path} ({len(demos.episodes)} stored of {count} attempted)")
+    for line in demos.summary_lines():
+        log(f"data:   {line}")
 
 
 def _build_alfred(setup: Setup, split: str, path: Path, log: Log) -> None:
