@@ -157,3 +157,18 @@ def test_demo_runs() -> None:
 def test_unknown_experiment() -> None:
     with pytest.raises(ValueError, match="experiments: table2, table3"):
         experiment_named("table9")
+
+
+def test_methods_filter_keeps_only_their_runs_and_refuses_unknown_names(tmp_path) -> None:
+    from slhsp.experiments.setup import Setup
+    from slhsp.experiments.sweep import experiment_evaluations
+
+    fig4 = experiment_named("fig4")
+    everything = experiment_evaluations(fig4, Setup(env="alfred", preset="cpu", out=tmp_path))
+    only = experiment_evaluations(
+        fig4, Setup(env="alfred", preset="cpu", out=tmp_path, methods=("slhsp",))
+    )
+    assert {e.run.method for e in everything} == {"slhsp", "pseudo_label", "seq2seq", "seq2seq2seq"}
+    assert only == [e for e in everything if e.run.method == "slhsp"] and len(only) == 6
+    with pytest.raises(ValueError, match="unknown nope"):
+        Setup(env="alfred", preset="cpu", out=tmp_path, methods=("nope",))

@@ -33,6 +33,9 @@ def experiment(
     report_only: bool = typer.Option(
         False, "--report-only", help="write the tables/figures from finished results only"
     ),
+    methods: str | None = typer.Option(
+        None, "--methods", help="only these methods' runs, e.g. slhsp,pseudo_label"
+    ),
     progress: bool = typer.Option(True, "--progress/--no-progress", help="progress bars"),
 ) -> None:
     """Train the runs an experiment needs, evaluate them and write its CSV, Markdown and PNG.
@@ -49,7 +52,7 @@ def experiment(
     from slhsp.evaluation.runner import EvaluationError
     from slhsp.experiments.catalog import experiment_named
     from slhsp.experiments.setup import BabyAIData, Setup, default_workers
-    from slhsp.experiments.sweep import plan_lines, run_experiment
+    from slhsp.experiments.sweep import experiment_evaluations, plan_lines, run_experiment
     from slhsp.training.run import RunError
 
     def say(line: str) -> None:
@@ -63,9 +66,12 @@ def experiment(
             workers=workers if workers > 0 else default_workers(), limit=limit,
             alfred_root=str(alfred_root) if alfred_root is not None else None, data_dir=data,
             babyai=BabyAIData(level, train_episodes, valid_episodes), progress=progress,
+            methods=tuple(m.strip() for m in methods.split(",")) if methods else None,
         )  # fmt: skip
-        first = chosen.evaluations(setup.env, setup.seed_list)[0].run
-        setup.config(first)  # a bad preset or override fails before any work
+        wanted = experiment_evaluations(chosen, setup)
+        if not wanted:
+            raise ValueError(f"--methods {methods}: {name} has no runs of these methods")
+        setup.config(wanted[0].run)  # a bad preset or override fails before any work
         if dry_run:
             for line in plan_lines(chosen, setup):
                 typer.echo(line)

@@ -9,7 +9,7 @@ Keys are (method, seg %, ann %, nav).
 from __future__ import annotations
 
 NOTE = (
-    "Paper numbers (in brackets) were measured on ALFRED with RGB images in AI2-THOR; ours "
+    "The paper's numbers were measured on ALFRED with RGB images in AI2-THOR; ours "
     "come from the symbolic simulator (ALFRED) or from BabyAI, so they are a reference only."
 )
 

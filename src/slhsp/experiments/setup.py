@@ -73,10 +73,18 @@ class Setup:
     babyai: BabyAIData = field(default_factory=BabyAIData)
     progress: bool = True
     root_dir: Path | None = None  # default: <out>/<env>-<preset name>
+    methods: tuple[str, ...] | None = None  # train and evaluate only these methods' runs
 
     def __post_init__(self) -> None:
         if self.env not in ("alfred", "babyai"):
             raise ValueError(f"--env {self.env!r}: choose alfred or babyai")
+        from slhsp.experiments.registry import METHOD_NAMES
+
+        unknown = [m for m in self.methods or () if m not in METHOD_NAMES]
+        if unknown:
+            raise ValueError(
+                f"--methods: unknown {', '.join(unknown)}; methods: {', '.join(METHOD_NAMES)}"
+            )
         if self.seeds < 1:
             raise ValueError("--seeds must be at least 1")
         if self.workers < 1:

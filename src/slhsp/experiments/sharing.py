@@ -107,7 +107,7 @@ def share_stages(
         for name in STAGE_FILES[stage]:
             _copy(donor / name, run_dir / name)
         update_metrics(run_dir, stage, {**metrics[stage], "copied_from": str(donor)})
-    log(f"{run_dir.name}: {', '.join(stages)} taken from {donor.name} (same inputs)")
+    log(f"{', '.join(stages)} taken from {donor.name} (same inputs)")
     return stages
 
 

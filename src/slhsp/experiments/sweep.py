@@ -47,6 +47,14 @@ class Activity:
     seconds: float = 0.0
 
 
+def experiment_evaluations(experiment: Experiment, setup: Setup) -> list[EvalSpec]:
+    """The evaluations ``experiment`` needs; only those of ``setup.methods`` when it is set."""
+    evaluations = experiment.evaluations(setup.env, setup.seed_list)
+    if setup.methods is None:
+        return evaluations
+    return [e for e in evaluations if e.run.method in setup.methods]
+
+
 def output_folder(experiment: Experiment, setup: Setup) -> Path:
     """Where an experiment's tables and figures go: ``<root>/<name>/``."""
     return setup.root / experiment.name
@@ -54,7 +62,7 @@ def output_folder(experiment: Experiment, setup: Setup) -> Path:
 
 def plan_lines(experiment: Experiment, setup: Setup) -> list[str]:
     """The dry run: every store, run (stages) and evaluation, each marked done or to do."""
-    evaluations = experiment.evaluations(setup.env, setup.seed_list)
+    evaluations = experiment_evaluations(experiment, setup)
     needed = stages_to_train(evaluations)
     absent = set(missing_stores(setup))
     lines = [
@@ -97,7 +105,7 @@ def run_experiment(
     """Do what ``experiment`` still needs and write its files (see the module docstring)."""
     started = time.perf_counter()
     activity = Activity()
-    evaluations = experiment.evaluations(setup.env, setup.seed_list)
+    evaluations = experiment_evaluations(experiment, setup)
     if not report_only:
         activity.stores = missing_stores(setup)
         prepare_stores(setup, log)
