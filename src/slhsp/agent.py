@@ -179,15 +179,14 @@ class HierarchicalAgent:
     ) -> AgentState:
         """Begin B episodes: the full agent, or with ``instructions`` the low-level policy."""
         count = len(goals)
-        if instructions is not None and len(instructions) != count:
-            raise ValueError(f"{len(instructions)} instructions for {count} goals")
-        if prefixes is not None and len(prefixes) != count:
-            raise ValueError(f"{len(prefixes)} prefixes for {count} goals")
+        for name, given in (("instructions", instructions), ("prefixes", prefixes)):
+            if given is not None and len(given) != count:
+                raise ValueError(f"{len(given)} {name} for {count} goals")
         low_level = instructions is not None
-        if not low_level and self.models.describer is None:
+        if not low_level and not self._plans_itself and self.models.describer is None:
             raise ValueError("this agent was loaded without a describer: pass instructions")
         prefix_list = list(prefixes) if prefixes is not None else [None] * count
-        state = AgentState(
+        state = self._state_type(
             goals=list(goals),
             low_level=low_level,
             done=np.zeros(count, dtype=bool),
@@ -202,16 +201,7 @@ class HierarchicalAgent:
             needs_instruction=np.ones(count, dtype=bool),
         )
         with torch.inference_mode():
-            goal_ids, goal_mask = self._text(state.goals)
-            state.separator_caches = self.models.separator.start(goal_ids, goal_mask)
-            state.decoder_caches = self.models.skills.decoder.new_caches()
-            state.z = torch.zeros(count, self.models.config.model.z_dim, device=self.device)
-            state.previous_action = torch.full(
-                (count,), self.models.skills.actions.start, device=self.device
-            )
-            state.previous_argument = torch.full((count,), NO_ARGUMENT, device=self.device)
-            if any(p is not None and len(p) for p in prefix_list):
-                self._feed_prefixes(state, prefix_list, goal_ids, goal_mask)
+            self._start_networks(state, prefix_list, instructions)
         if low_level:
             assert instructions is not None
             for i, text in enumerate(instructions):
@@ -219,9 +209,36 @@ class HierarchicalAgent:
                 state.instructions[i] = text
             self._set_skills(state, list(range(count)))
             state.needs_instruction[:] = False
-        else:
+        elif not self._plans_itself:
             state.planned = self._plan_ahead(state.goals, state.plans)
         return state
+
+    _state_type: type[AgentState] = AgentState
+    """The state class ``start`` makes (a subclass may carry more per-episode tensors)."""
+
+    @property
+    def _plans_itself(self) -> bool:
+        """Whether the agent needs no describer (a flat policy)."""
+        return False
+
+    def _start_networks(
+        self,
+        state: AgentState,
+        prefixes: list[Prefix | None],
+        instructions: Sequence[str] | None,
+    ) -> None:
+        """Fresh caches and start tokens for every episode, then the expert prefixes fed."""
+        goal_ids, goal_mask = self._text(state.goals)
+        count = len(state.goals)
+        state.separator_caches = self.models.separator.start(goal_ids, goal_mask)
+        state.decoder_caches = self.models.skills.decoder.new_caches()
+        state.z = torch.zeros(count, self.models.config.model.z_dim, device=self.device)
+        state.previous_action = torch.full(
+            (count,), self.models.skills.actions.start, device=self.device
+        )
+        state.previous_argument = torch.full((count,), NO_ARGUMENT, device=self.device)
+        if any(p is not None and len(p) for p in prefixes):
+            self._feed_prefixes(state, prefixes, goal_ids, goal_mask)
 
     def _feed_prefixes(
         self,

@@ -30,7 +30,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from slhsp.agent import RUNNING, AgentState, HierarchicalAgent, Prefix
+from slhsp.agent import AgentState, HierarchicalAgent, Prefix
 from slhsp.baselines.examples import stop_action
 from slhsp.baselines.network import TextConditionedPolicy, build_policy
 from slhsp.baselines.stages import BASELINE_STAGES, POLICY
@@ -80,66 +80,28 @@ class InstructionAgent(HierarchicalAgent):
 
     # ---- starting ---------------------------------------------------------------------------
 
-    def start(
-        self,
-        goals: Sequence[str],
-        instructions: Sequence[str] | None = None,
-        prefixes: Sequence[Prefix | None] | None = None,
-    ) -> InstructionState:
-        """Begin B episodes: the full agent, or with ``instructions`` the low-level policy."""
-        count = len(goals)
-        for name, given in (("instructions", instructions), ("prefixes", prefixes)):
-            if given is not None and len(given) != count:
-                raise ValueError(f"{len(given)} {name} for {count} goals")
-        low_level = instructions is not None
-        if not low_level and not self._plans_itself and self.models.describer is None:
-            raise ValueError("this agent was loaded without a describer: pass instructions")
-        prefix_list = list(prefixes) if prefixes is not None else [None] * count
-        state = InstructionState(
-            goals=list(goals),
-            low_level=low_level,
-            done=np.zeros(count, dtype=bool),
-            reasons=[RUNNING] * count,
-            instructions=[None] * count,
-            plans=[list(p.instructions) if p is not None else [] for p in prefix_list],
-            steps=np.zeros(count, dtype=np.int64),
-            subtask_steps=np.zeros(count, dtype=np.int64),
-            end_probability=np.zeros(count, dtype=np.float32),
-            subtask_ended=np.zeros(count, dtype=bool),
-            rows=list(range(count)),
-            needs_instruction=np.ones(count, dtype=bool),
-        )
-        with torch.inference_mode():
-            if self.models.separator is not None:
-                state.separator_caches = self.models.separator.start(*self._text(state.goals))
-            state.decoder_caches = self.policy.decoder.new_caches()
-            state.previous_action = torch.full(
-                (count,), self.policy.actions.start, device=self.device
-            )
-            state.previous_argument = torch.full((count,), NO_ARGUMENT, device=self.device)
-            state.memory = torch.zeros(
-                count, self.text_length, self.policy.d_model, device=self.device
-            )
-            state.memory_mask = torch.zeros(
-                count, self.text_length, dtype=torch.bool, device=self.device
-            )
-            if any(p is not None and len(p) for p in prefix_list):
-                self._feed_history(state, prefix_list, instructions)
-        if low_level:
-            assert instructions is not None
-            for i, text in enumerate(instructions):
-                state.plans[i].append(text)
-                state.instructions[i] = text
-            self._set_skills(state, list(range(count)))
-            state.needs_instruction[:] = False
-        elif not self._plans_itself:
-            state.planned = self._plan_ahead(state.goals, state.plans)
-        return state
+    _state_type = InstructionState
 
-    @property
-    def _plans_itself(self) -> bool:
-        """Whether the agent needs no describer (the flat policy)."""
-        return False
+    def _start_networks(
+        self,
+        state: AgentState,
+        prefixes: list[Prefix | None],
+        instructions: Sequence[str] | None,
+    ) -> None:
+        """Fresh caches, start tokens and empty text memory, then the expert prefixes fed."""
+        assert isinstance(state, InstructionState)
+        count = len(state.goals)
+        if self.models.separator is not None:
+            state.separator_caches = self.models.separator.start(*self._text(state.goals))
+        state.decoder_caches = self.policy.decoder.new_caches()
+        state.previous_action = torch.full((count,), self.policy.actions.start, device=self.device)
+        state.previous_argument = torch.full((count,), NO_ARGUMENT, device=self.device)
+        state.memory = torch.zeros(count, self.text_length, self.policy.d_model, device=self.device)
+        state.memory_mask = torch.zeros(
+            count, self.text_length, dtype=torch.bool, device=self.device
+        )
+        if any(p is not None and len(p) for p in prefixes):
+            self._feed_history(state, prefixes, instructions)
 
     def _segment_text(self, state: AgentState, i: int, j: int, current: str | None) -> str:
         """The text conditioning segment ``j`` of episode ``i``'s expert prefix."""

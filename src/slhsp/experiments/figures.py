@@ -36,8 +36,9 @@ FIG4_LINES = ("seq2seq", "seq2seq2seq")
 def fig4_evaluations(env: str, seeds: Sequence[int]) -> list[EvalSpec]:
     """Offline evaluations: SLHSP and pseudo-label at each fraction, the flat baselines at 100.
 
-    In the order they are run: the 10 % and 100 % settings (which the paper's findings compare)
-    for every seed first, then the other fractions, so a sweep stopped early has the former.
+    In the order they are run: the 10 % setting for every seed, then 100 % for every seed (the
+    settings the paper's findings compare), then the flat baselines and the other fractions, so
+    a sweep stopped early has the former, with a spread over seeds.
     """
     split = main_split(env)
     first = [x for x in FIG4_FRACTIONS if x in (10, 100)]
@@ -46,8 +47,8 @@ def fig4_evaluations(env: str, seeds: Sequence[int]) -> list[EvalSpec]:
     def curves(fractions: Sequence[float]) -> list[EvalSpec]:
         return [
             EvalSpec(RunSpec(method, x, x, seed), split, "offline")
-            for seed in seeds
             for x in fractions
+            for seed in seeds
             for method in FIG4_CURVES
         ]
 
