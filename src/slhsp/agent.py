@@ -383,37 +383,40 @@ class HierarchicalAgent:
         forced_actions: Sequence[int] | None,
         forced_arguments: Sequence[int] | None,
     ) -> tuple[Tensor, Tensor, np.ndarray]:
+        """The greedy action and argument of each running episode, or the forced ones."""
         rows = state.rows
-        skills = self.models.skills
-        obs = self._observations(observations, rows)[:, None]
         assert state.previous_action is not None and state.previous_argument is not None
-        assert state.z is not None
-        ones = torch.ones(len(rows), 1, dtype=torch.bool, device=self.device)
+        obs = self._observations(observations, rows)[:, None]
         positions = torch.as_tensor(state.steps[rows], device=self.device)[:, None]
-        action_logits, argument_logits = skills.decode_extend(
-            obs, state.previous_action[:, None], state.previous_argument[:, None], positions,
-            ones, state.z[:, None], torch.zeros_like(positions), state.decoder_caches,
-        )  # fmt: skip
+        action_logits, argument_logits = self._step_logits(state, obs, positions)
         chosen = action_logits[:, 0].argmax(-1)
+        chosen_args = torch.full_like(chosen, NO_ARGUMENT)
         if argument_logits is not None:
-            chosen_args = argument_logits[:, 0].argmax(-1)
-            chosen_args = torch.where(self.takes_argument[chosen], chosen_args, NO_ARGUMENT)
-        else:
-            chosen_args = torch.full_like(chosen, NO_ARGUMENT)
+            greedy = argument_logits[:, 0].argmax(-1)
+            chosen_args = torch.where(self.takes_argument[chosen], greedy, chosen_args)
         forced = np.zeros(len(rows), dtype=bool)
         if forced_actions is not None:
             wanted = np.asarray(forced_actions, dtype=np.int64)[rows]
             forced = wanted >= 0
-            given = (
-                np.asarray(forced_arguments, dtype=np.int64)[rows]
-                if forced_arguments is not None
-                else np.full(len(rows), NO_ARGUMENT)
-            )
-            mask = torch.as_tensor(forced, device=self.device)
-            chosen = torch.where(mask, torch.as_tensor(wanted, device=self.device), chosen)
-            chosen_args = torch.where(mask, torch.as_tensor(given, device=self.device), chosen_args)
+            given = np.full(len(rows), NO_ARGUMENT, dtype=np.int64)
+            if forced_arguments is not None:
+                given = np.asarray(forced_arguments, dtype=np.int64)[rows]
+            use = torch.as_tensor(forced, device=self.device)
+            chosen = torch.where(use, torch.as_tensor(wanted, device=self.device), chosen)
+            chosen_args = torch.where(use, torch.as_tensor(given, device=self.device), chosen_args)
         state.previous_action, state.previous_argument = chosen, chosen_args
         return chosen, chosen_args, forced
+
+    def _step_logits(
+        self, state: AgentState, observations: Tensor, positions: Tensor
+    ) -> tuple[Tensor, Tensor | None]:
+        """Action [R, 1, A] and argument logits of one step of every running episode."""
+        assert state.z is not None
+        ones = torch.ones(len(state.rows), 1, dtype=torch.bool, device=self.device)
+        return self.models.skills.decode_extend(
+            observations, state.previous_action[:, None], state.previous_argument[:, None],
+            positions, ones, state.z[:, None], torch.zeros_like(positions), state.decoder_caches,
+        )  # fmt: skip
 
     def _separate(
         self,

@@ -183,44 +183,21 @@ class InstructionAgent(HierarchicalAgent):
                     self._finish(state, int(i), STOP_ACTION)
         return actions, arguments
 
-    def _decide(
-        self,
-        state: AgentState,
-        observations: Sequence[np.ndarray | None] | np.ndarray,
-        forced_actions: Sequence[int] | None,
-        forced_arguments: Sequence[int] | None,
-    ) -> tuple[Tensor, Tensor, np.ndarray]:
+    def _step_logits(
+        self, state: AgentState, observations: Tensor, positions: Tensor
+    ) -> tuple[Tensor, Tensor | None]:
+        """Action and argument logits of one step, from the text each episode follows."""
         assert isinstance(state, InstructionState)
         assert state.memory is not None and state.memory_mask is not None
         assert state.previous_action is not None and state.previous_argument is not None
-        rows = state.rows
-        obs = self._observations(observations, rows)[:, None]
         inputs = self.policy.step_inputs(
-            obs, state.previous_action[:, None], state.previous_argument[:, None]
+            observations, state.previous_action[:, None], state.previous_argument[:, None]
         )
-        positions = torch.as_tensor(state.steps[rows], device=self.device)[:, None]
-        valid = torch.ones(len(rows), 1, dtype=torch.bool, device=self.device)
-        action_logits, argument_logits = self.policy(
+        valid = torch.ones(len(state.rows), 1, dtype=torch.bool, device=self.device)
+        return self.policy(
             inputs, positions, valid, state.memory, state.memory_mask[:, None, :],
             state.decoder_caches,
         )  # fmt: skip
-        chosen = action_logits[:, 0].argmax(-1)
-        chosen_args = torch.full_like(chosen, NO_ARGUMENT)
-        if argument_logits is not None:
-            greedy = argument_logits[:, 0].argmax(-1)
-            chosen_args = torch.where(self.takes_argument[chosen], greedy, chosen_args)
-        forced = np.zeros(len(rows), dtype=bool)
-        if forced_actions is not None:
-            wanted = np.asarray(forced_actions, dtype=np.int64)[rows]
-            forced = wanted >= 0
-            given = np.full(len(rows), NO_ARGUMENT, dtype=np.int64)
-            if forced_arguments is not None:
-                given = np.asarray(forced_arguments, dtype=np.int64)[rows]
-            use = torch.as_tensor(forced, device=self.device)
-            chosen = torch.where(use, torch.as_tensor(wanted, device=self.device), chosen)
-            chosen_args = torch.where(use, torch.as_tensor(given, device=self.device), chosen_args)
-        state.previous_action, state.previous_argument = chosen, chosen_args
-        return chosen, chosen_args, forced
 
     # ---- internals --------------------------------------------------------------------------
 
