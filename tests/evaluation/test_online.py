@@ -109,14 +109,6 @@ class _Scripted(Environment):
     def describe(self) -> str:
         return ""
 
-    @property
-    def steps_taken(self) -> int:
-        return self._steps
-
-    @property
-    def failures(self) -> int:
-        return self._failures
-
 
 EPISODE = Episode(
     env="scripted", episode_id="s", trajectory_id="s", goal="do it",

@@ -88,6 +88,8 @@ class Environment(ABC):
     observation_spec: ObservationSpec
     max_steps: int = 1000
     max_failures: int = 10
+    _steps: int = 0  # actions executed since the last reset
+    _failures: int = 0  # failed actions since the last reset
 
     @abstractmethod
     def reset(self, episode: Episode) -> np.ndarray:
@@ -127,11 +129,11 @@ class Environment(ABC):
         return None
 
     @property
-    @abstractmethod
     def steps_taken(self) -> int:
-        """Actions executed since the last reset."""
+        """Actions executed since the last reset (a subclass counts them in ``_steps``)."""
+        return self._steps
 
     @property
-    @abstractmethod
     def failures(self) -> int:
-        """Failed actions since the last reset."""
+        """Failed actions since the last reset (a subclass counts them in ``_failures``)."""
+        return self._failures

@@ -154,16 +154,6 @@ class SyntheticEnv(Environment):
         """The expert step the environment is at."""
         return f"at expert step {self._t}"
 
-    @property
-    def steps_taken(self) -> int:
-        """Actions executed since the last reset."""
-        return self._steps
-
-    @property
-    def failures(self) -> int:
-        """Failed actions since the last reset."""
-        return self._failures
-
     def _require(self) -> Episode:
         if self._episode is None:
             raise RuntimeError("reset the environment first")

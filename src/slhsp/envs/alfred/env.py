@@ -213,16 +213,6 @@ class AlfredEnv(Environment):
         return None if path is None else [(action, NO_ARGUMENT) for action in path]
 
     @property
-    def steps_taken(self) -> int:
-        """Actions executed since the last reset (replayed expert actions excluded)."""
-        return self._steps
-
-    @property
-    def failures(self) -> int:
-        """Failed actions since the last reset."""
-        return self._failures
-
-    @property
     def done(self) -> bool:
         """Whether the episode has ended (Stop or a limit)."""
         return self._done

@@ -134,16 +134,6 @@ class BabyAIEnv(Environment):
             f"{describe_state(self._env)}"
         )
 
-    @property
-    def steps_taken(self) -> int:
-        """Actions executed since the last reset."""
-        return self._steps
-
-    @property
-    def failures(self) -> int:
-        """Actions since the last reset that changed nothing."""
-        return self._failures
-
     def _done(self) -> bool:
         return self._status != "continue" or self._steps >= self.max_steps
 
