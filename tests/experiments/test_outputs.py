@@ -30,7 +30,7 @@ def fake_metrics(self: Results, evaluation: EvalSpec) -> dict[str, Any] | None:
         return None  # one missing result: shown as partial
     value = fake_value(evaluation)
     if evaluation.part == "offline":
-        return {"v_exact": value}
+        return {"v_exact": value, "human/v_exact": value - 20.0}
     if evaluation.part == "tasks":
         return {"v_task": value, "v_task_plw": value / 2}
     if evaluation.part == "subtasks":
@@ -135,6 +135,9 @@ def test_fig4_curves_and_dashed_lines(tmp_path: Path) -> None:
     lines = [r for r in rows if r["method"] in ("seq2seq", "seq2seq2seq")]
     assert [r["fraction"] for r in lines] == ["100", "100"]
     assert next(r for r in rows if r["method"] == "seq2seq")["n"] == "2"
+    first = rows[0]  # SLHSP at 1 %: plan texts 50.1 + 2 (mean over seeds), human 20 lower
+    assert float(first["mean"]) - float(first["human_mean"]) == pytest.approx(20.0)
+    assert "human instructions" in paths[1].read_text()
     assert paths[2].is_file() and paths[2].stat().st_size > 10_000
 
 

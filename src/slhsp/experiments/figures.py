@@ -67,35 +67,51 @@ def write_fig4(setup: Setup, folder: Path, log: Log) -> list[Path]:
     results = Results(setup)
     split = main_split(setup.env)
     alfred = setup.env == "alfred"
-    csv_rows, md_rows = [], []
+    csv_rows, md_rows, human_rows = [], [], []
     series: dict[str, list[tuple[float, float]]] = {}
     references: dict[str, list[float | None]] = {}
     for method in FIG4_CURVES:
         label = METHOD_NAMES[method]
-        cells = [label]
+        cells, human_cells = [label], [label]
         for x in FIG4_FRACTIONS:
             summary = results.summary((method, x, x), split, "offline", "v_exact")
+            human = results.summary((method, x, x), split, "offline", "human/v_exact")
             reference = paper.fig4_reference(method, x) if alfred else None
             csv_rows.append([method, x, *stat_cells(summary, setup.seed_list),
-                             "" if reference is None else reference])  # fmt: skip
+                             "" if reference is None else reference,
+                             *stat_cells(human, [])])  # fmt: skip
             cells.append(summary.text() + (f" [{reference:g}]" if reference is not None else ""))
+            human_cells.append(human.text())
             series.setdefault(label, []).append((summary.mean, summary.std))
+            series.setdefault(f"{label}, human instructions", []).append((human.mean, human.std))
             references.setdefault(label, []).append(reference)
         md_rows.append(cells)
+        human_rows.append(human_cells)
     lines: dict[str, tuple[float, float]] = {}
     for method in FIG4_LINES:
         summary = results.summary((method, 100, 100), split, "offline", "v_exact")
-        csv_rows.append([method, 100, *stat_cells(summary, setup.seed_list), ""])
+        human = results.summary((method, 100, 100), split, "offline", "human/v_exact")
+        csv_rows.append([method, 100, *stat_cells(summary, setup.seed_list), "",
+                         *stat_cells(human, [])])  # fmt: skip
         md_rows.append([f"{method} (100 %, dashed)", *([""] * (len(FIG4_FRACTIONS) - 1)),
                         summary.text()])  # fmt: skip
+        human_rows.append([f"{method} (100 %)", *([""] * (len(FIG4_FRACTIONS) - 1)),
+                           human.text()])  # fmt: skip
         lines[method] = (summary.mean, summary.std)
-    header = ["method", "fraction", "mean", "std", "n", *seed_header(setup.seed_list), "paper"]
+    header = ["method", "fraction", "mean", "std", "n", *seed_header(setup.seed_list), "paper",
+              "human_mean", "human_std", "human_n"]  # fmt: skip
     csv_path = write_csv(folder / "fig4.csv", header, csv_rows)
+    columns = ["model", *(f"{x:g} %" for x in FIG4_FRACTIONS)]
     md = [
         f"# Figure 4: offline v_exact % against annotation (seg = ann) on {split} -- "
         f"{setup.env}, preset {setup.preset}",
         "",
-        *markdown_table(["model", *(f"{x:g} %" for x in FIG4_FRACTIONS)], md_rows),
+        *markdown_table(columns, md_rows),
+        "",
+        "The same runs with the human instructions in place of the plan texts (GotoLocation's "
+        "human instruction describes the route, its plan text is the template):",
+        "",
+        *markdown_table(columns, human_rows),
         *footer_lines(
             setup, ["[paper] where its text gives the number (Table 4)."] if alfred else []
         ),

@@ -36,6 +36,8 @@ from slhsp.experiments.setup import Setup
 Log = Callable[[str], None]
 OUTPUT_FILES = {"segment": "segments.json", "labels": "pseudo_labels.json"}
 """Stages without weights, and the file each writes."""
+OFFLINE_SOURCES = ("plan", "human")
+"""Instructions of offline ``v_exact``: plan texts (the headline figure) and the human ones."""
 TSNE_PER_KIND = 100
 TSNE_PERPLEXITY = 20.0
 
@@ -80,7 +82,7 @@ def _options(setup: Setup, evaluation: EvalSpec) -> Any:
         limit=setup.limit,
         alfred_root=setup.alfred_root,
         reuse=True,
-        sources=("plan",) if part == "offline" else ("plan", "human", "describer"),
+        sources=OFFLINE_SOURCES if part == "offline" else ("plan", "human", "describer"),
         tag=part,
         progress=setup.progress,
     )
@@ -185,11 +187,11 @@ def split_episodes(setup: Setup, evaluation: EvalSpec) -> list[Episode]:
 
 
 def offline_section(run_dir: Path, episodes: Sequence[Episode], log: Log) -> dict[str, Any]:
-    """Offline ``v_exact`` with plan-text instructions, in the runner's section layout."""
+    """Offline ``v_exact`` for each of ``OFFLINE_SOURCES``, in the runner's section layout."""
     from slhsp.evaluation.offline import evaluate_offline
 
-    (result,) = evaluate_offline(offline_predictor(run_dir), episodes, ("plan",), log)
-    return {"sources": {"plan": result.metrics}}
+    results = evaluate_offline(offline_predictor(run_dir), episodes, OFFLINE_SOURCES, log)
+    return {"sources": {r.source: r.metrics for r in results}}
 
 
 def offline_predictor(run_dir: Path) -> Callable[[Sequence[Episode], str], Any]:
@@ -243,8 +245,10 @@ def metrics_of(setup: Setup, evaluation: EvalSpec) -> dict[str, Any] | None:
     section = read_section(result_path(run_dir, evaluation), evaluation.part)
     if section is None or not evaluation_done(setup, evaluation):
         return None
-    if evaluation.part == "offline":
-        return section["sources"]["plan"]
+    if evaluation.part == "offline":  # plan-text figures, then "human/<key>" ones
+        sources = section["sources"]
+        human = {f"human/{key}": value for key, value in sources.get("human", {}).items()}
+        return {**sources["plan"], **human}
     if evaluation.part == "tsne":
         return section
     return section["metrics"]
