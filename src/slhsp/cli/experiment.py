@@ -33,6 +33,9 @@ def experiment(
     report_only: bool = typer.Option(
         False, "--report-only", help="write the tables/figures from finished results only"
     ),
+    no_train: bool = typer.Option(
+        False, "--no-train", help="train nothing: evaluate only the runs already trained"
+    ),
     methods: str | None = typer.Option(
         None, "--methods", help="only these methods' runs, e.g. slhsp,pseudo_label"
     ),
@@ -76,7 +79,7 @@ def experiment(
             for line in plan_lines(chosen, setup):
                 typer.echo(line)
             return
-        activity = run_experiment(chosen, setup, say, report_only=report_only)
+        activity = run_experiment(chosen, setup, say, report_only=report_only, train=not no_train)
     trained = sum(len(stages) for _, stages in activity.trained)
     typer.echo(
         f"{name}: trained {trained} stage(s) in {len(activity.trained)} run(s), computed "

@@ -101,8 +101,13 @@ def run_experiment(
     log: Log,
     folder: Path | None = None,
     report_only: bool = False,
+    train: bool = True,
 ) -> Activity:
-    """Do what ``experiment`` still needs and write its files (see the module docstring)."""
+    """Do what ``experiment`` still needs and write its files (see the module docstring).
+
+    ``train=False`` trains nothing: only the runs already trained are evaluated (the others
+    are listed as skipped), e.g. after an evaluation changed or with runs trained elsewhere.
+    """
     started = time.perf_counter()
     activity = Activity()
     evaluations = experiment_evaluations(experiment, setup)
@@ -112,6 +117,11 @@ def run_experiment(
         needed = stages_to_train(evaluations)
         for index, (run, stages) in enumerate(needed.items(), 1):
             prefix = f"[run {index}/{len(needed)}] {run.name}"
+            if not train:
+                missing = missing_stages(setup.run_dir(run), stages)
+                if missing:
+                    log(f"{prefix}: not trained ({', '.join(missing)} missing), skipped")
+                    continue
             _train(setup, run, stages, prefix, log, activity)
             own = [e for e in evaluations if e.run == run]
             for evaluation in own:
