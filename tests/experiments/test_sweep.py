@@ -67,3 +67,18 @@ def test_report_only_does_nothing_but_write(faked: dict[str, list[str]], tmp_pat
     setup = Setup(env="babyai", preset="tiny", seeds=2, out=tmp_path, workers=1)
     sweep.run_experiment(experiment(), setup, print, report_only=True)
     assert faked == {"trained": [], "evaluated": []}
+
+
+def test_a_run_locked_by_another_sweep_is_skipped(
+    faked: dict[str, list[str]], tmp_path: Path
+) -> None:
+    from slhsp.experiments.lock import run_lock
+
+    setup = Setup(env="babyai", preset="tiny", seeds=2, out=tmp_path, workers=1)
+    lines: list[str] = []
+    with run_lock(setup.run_dir(UNTRAINED)):  # as another sweep training seed 1 would
+        activity = sweep.run_experiment(experiment(), setup, lines.append)
+    assert faked["trained"] == [TRAINED.name]
+    assert faked["evaluated"] == [TRAINED.name]
+    assert activity.busy == [UNTRAINED.name]
+    assert any("in use by pid" in line and UNTRAINED.name in line for line in lines)

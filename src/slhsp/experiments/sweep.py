@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from slhsp.experiments.jobs import evaluation_done, missing_stages, run_evaluation
+from slhsp.experiments.lock import RunBusy, run_lock
 from slhsp.experiments.registry import EvalSpec, RunSpec, stages_to_train
 from slhsp.experiments.setup import Setup, missing_stores, prepare_stores
 
@@ -38,12 +39,16 @@ class Experiment:
 
 @dataclass
 class Activity:
-    """What one invocation actually did (empty lists: everything was reused)."""
+    """What one invocation actually did (empty lists: everything was reused).
+
+    ``busy``: the runs skipped because another process held their lock.
+    """
 
     trained: list[tuple[str, tuple[str, ...]]] = field(default_factory=list)
     evaluated: list[str] = field(default_factory=list)
     stores: list[str] = field(default_factory=list)
     outputs: list[Path] = field(default_factory=list)
+    busy: list[str] = field(default_factory=list)
     seconds: float = 0.0
 
 
@@ -122,22 +127,32 @@ def run_experiment(
                 if missing:
                     log(f"{prefix}: not trained ({', '.join(missing)} missing), skipped")
                     continue
-            _train(setup, run, stages, prefix, log, activity)
-            own = [e for e in evaluations if e.run == run]
-            for evaluation in own:
-                if evaluation_done(setup, evaluation):
-                    log(f"{prefix}: {evaluation.split} {evaluation.part}"
-                        f"{' +nav' if evaluation.nav else ''}: done (reused)")  # fmt: skip
-                    continue
-                log(f"{prefix}: evaluating {evaluation.split} {evaluation.part}"
-                    f"{' +nav' if evaluation.nav else ''}")  # fmt: skip
-                run_evaluation(setup, evaluation, log)
-                activity.evaluated.append(evaluation.name)
+            try:
+                with run_lock(setup.run_dir(run)):
+                    _train(setup, run, stages, prefix, log, activity)
+                    _evaluate(setup, [e for e in evaluations if e.run == run], prefix, log,
+                              activity)  # fmt: skip
+            except RunBusy as busy:
+                log(f"{prefix}: in use by {busy.holder} (another sweep?), skipped")
+                activity.busy.append(run.name)
     out = folder or output_folder(experiment, setup)
     log(f"{experiment.name}: writing tables and figures into {out}")
     activity.outputs = experiment.write(setup, out, log)
     activity.seconds = time.perf_counter() - started
     return activity
+
+
+def _evaluate(
+    setup: Setup, evaluations: Sequence[EvalSpec], prefix: str, log: Log, activity: Activity
+) -> None:
+    for evaluation in evaluations:
+        what = f"{evaluation.split} {evaluation.part}{' +nav' if evaluation.nav else ''}"
+        if evaluation_done(setup, evaluation):
+            log(f"{prefix}: {what}: done (reused)")
+            continue
+        log(f"{prefix}: evaluating {what}")
+        run_evaluation(setup, evaluation, log)
+        activity.evaluated.append(evaluation.name)
 
 
 def _train(
