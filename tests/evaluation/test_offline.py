@@ -19,6 +19,7 @@ from slhsp.evaluation.offline import (
 from slhsp.evaluation.scripted import ExpertPolicy, RandomPolicy
 from slhsp.evaluation.teacher_forcing import check_source, slhsp_teacher_forced
 from slhsp.training.run import load_models
+from slhsp.training.validation import greedy_actions
 from tests.training.fixtures import TrainedRun
 
 
@@ -54,6 +55,28 @@ def test_teacher_forcing_reproduces_the_prior_stage_figures(
         (result,) = evaluate_offline(predict, babyai_valid, [source])
         assert result.metrics["v_exact"] == pytest.approx(100 * figures[key]["exact_accuracy"])
         assert result.metrics["steps"] == sum(len(e) for e in babyai_valid)
+
+
+def test_the_skill_diagnostics_give_q_and_zero_skills(
+    babyai_run: TrainedRun, babyai_valid: list[Episode]
+) -> None:
+    models = load_models(babyai_run.folder, stages=("skills", "prior"))
+    figures = json.loads((babyai_run.folder / "metrics.json").read_text())["prior"]["valid"]
+    predict = lambda eps, s: slhsp_teacher_forced(models, eps, s, batch_size=4)  # noqa: E731
+    posterior, zero = evaluate_offline(predict, babyai_valid, ["posterior", "zero"])
+    assert posterior.metrics["v_exact"] == pytest.approx(
+        100 * figures["z_from_q"]["exact_accuracy"]
+    )
+    assert zero.metrics["steps"] == sum(len(e) for e in babyai_valid)
+    assert models.skills is not None
+    z_dim = models.config.model.z_dim
+    zeros = [np.zeros((len(e.subtasks), z_dim), np.float32) for e in babyai_valid]
+    expected = greedy_actions(models.skills, babyai_valid, zeros, 4, "cpu")
+    got = slhsp_teacher_forced(models, babyai_valid, "zero", batch_size=4)
+    for (actions, _), (want, _) in zip(got, expected, strict=True):
+        np.testing.assert_array_equal(actions, want)
+    with pytest.raises(ValueError, match="SLHSP runs only"):
+        check_source("posterior")  # a baseline's check: instruction sources only
 
 
 class _Describer:

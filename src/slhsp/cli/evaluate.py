@@ -48,7 +48,8 @@ def evaluate(
     source: list[str] = typer.Option(
         ["plan", "human", "describer"],
         "--instructions",
-        help="offline instruction source(s): plan, human, describer (repeatable)",
+        help="offline instruction source(s): plan, human, describer (repeatable); for SLHSP "
+        "runs also the skill diagnostics posterior (z from q of the true segment) and zero",
     ),
     tag: str = typer.Option("", "--tag", help="suffix of the result files (e.g. an override)"),
     progress: bool = typer.Option(True, "--progress/--no-progress", help="progress bars"),

@@ -19,7 +19,12 @@ import numpy as np
 
 from slhsp.data.episode import NO_ARGUMENT, Episode
 from slhsp.evaluation.metrics import ActionMatch, exact_match_metrics
-from slhsp.evaluation.teacher_forcing import INSTRUCTION_SOURCES, Predictions, check_source
+from slhsp.evaluation.teacher_forcing import (
+    INSTRUCTION_SOURCES,
+    SKILL_SOURCES,
+    Predictions,
+    check_source,
+)
 
 TeacherForced = Callable[[Sequence[Episode], str], Predictions]
 """``(episodes, instructions) -> predictions``: a policy's teacher-forced predictor."""
@@ -94,7 +99,7 @@ def evaluate_offline(
     """``v_exact`` of ``predict`` on ``episodes`` for each instruction source."""
     results = []
     for source in sources:
-        check_source(source)
+        check_source(source, INSTRUCTION_SOURCES + SKILL_SOURCES)
         started = time.perf_counter()
         matches = action_matches(episodes, predict(episodes, source))
         metrics = exact_match_metrics(m for row in matches for m in row)

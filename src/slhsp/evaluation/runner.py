@@ -39,7 +39,7 @@ from slhsp.evaluation.metrics import (
 )
 from slhsp.evaluation.offline import OfflineResult, evaluate_offline, policy_teacher_forced
 from slhsp.evaluation.parallel import EpisodeSource, OnlineJob, Outcome, RunPolicy, run_online
-from slhsp.evaluation.teacher_forcing import INSTRUCTION_SOURCES, check_source
+from slhsp.evaluation.teacher_forcing import INSTRUCTION_SOURCES, SKILL_SOURCES, check_source
 
 Log = Callable[[str], None]
 NEEDED_STAGES = {
@@ -169,8 +169,9 @@ def evaluate_run(
     if not (run_dir / "config.yaml").is_file():
         raise EvaluationError(f"{run_dir}: not a run folder (no config.yaml)")
     config = read_run_config(run_dir / "config.yaml")
+    allowed = INSTRUCTION_SOURCES + (SKILL_SOURCES if config.method == "slhsp" else ())
     for source in options.sources:
-        check_source(source)
+        check_source(source, allowed)
     parts = options.parts()
     if not parts:
         raise EvaluationError("nothing to evaluate: choose --offline, --online and/or --subtasks")

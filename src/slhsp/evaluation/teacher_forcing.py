@@ -12,6 +12,12 @@ subtask's text, chosen by ``instructions``:
   Where the describer ends the plan before a subtask, the agent would not act: that subtask's
   steps are predicted as action -1 (no match).
 
+Two more sources are SLHSP diagnostics that read no instruction (:data:`SKILL_SOURCES`):
+``"posterior"``, z = the skill encoder's mean for the true segment (an oracle: q sees the
+segment's future), and ``"zero"``, z = 0 (the mean of the VAE's unit Gaussian prior: no
+language at all). Between them and ``"plan"`` they split SLHSP's error into what the decoder
+loses with the best z it knows and what grounding the instruction loses.
+
 The skill decoder then reads the expert's whole history (observations and previous actions)
 in one batched pass per batch of episodes, every step attending to the z of its own subtask,
 and predicts the greedy action and, for interactions, the greedy object class; other actions
@@ -32,21 +38,28 @@ from slhsp.data.text import encode_texts
 from slhsp.models.describer import Describer
 from slhsp.training.examples import SkillExample, collate_skills, ends_of, map_batches, steps_of
 from slhsp.training.run import RunModels
-from slhsp.training.validation import prior_means
+from slhsp.training.validation import posterior_parameters, prior_means
 
 INSTRUCTION_SOURCES = ("plan", "human", "describer")
 """What conditions each ground-truth subtask under teacher forcing."""
+SKILL_SOURCES = ("posterior", "zero")
+"""SLHSP's diagnostic skill sources (no instruction read; see the module docstring)."""
 
 Predictions = list[tuple[np.ndarray, np.ndarray]]
 """Per episode: predicted actions [T] and object arguments [T] (int64)."""
 
 
-def check_source(instructions: str) -> str:
-    """``instructions`` if it names a source, else a ValueError listing them."""
-    if instructions not in INSTRUCTION_SOURCES:
+def check_source(instructions: str, allowed: Sequence[str] = INSTRUCTION_SOURCES) -> str:
+    """``instructions`` if it is one of ``allowed``, else a ValueError listing them."""
+    if instructions not in allowed:
+        only_slhsp = (
+            " (posterior and zero are diagnostics of SLHSP runs only)"
+            if instructions in SKILL_SOURCES
+            else ""
+        )
         raise ValueError(
             f"unknown instruction source {instructions!r}; choose from "
-            f"{', '.join(INSTRUCTION_SOURCES)}"
+            f"{', '.join(allowed)}{only_slhsp}"
         )
     return instructions
 
@@ -97,6 +110,27 @@ def subtask_texts(
     return texts
 
 
+def _prior_skills(
+    models: RunModels, texts: Sequence[Sequence[str | None]], device: torch.device | str
+) -> list[np.ndarray]:
+    assert models.prior is not None
+    flat = [text or "" for row in texts for text in row]
+    unique = sorted(set(flat))
+    limit = models.config.model.max_text_tokens
+    ids = [tuple(row) for row in encode_texts(models.tokenizer, unique, limit)]
+    mean_of = dict(zip(unique, prior_means(models.prior, ids, 256, device), strict=True))
+    return [np.stack([mean_of[text or ""] for text in row]) for row in texts]
+
+
+def _diagnostic_skills(
+    models: RunModels, examples: Sequence[SkillExample], source: str, device: torch.device | str
+) -> list[np.ndarray]:
+    assert models.skills is not None
+    if source == "zero":
+        return [np.zeros((len(e.ends), models.config.model.z_dim), np.float32) for e in examples]
+    return [mean for mean, _ in posterior_parameters(models.skills, examples, 32, device)]
+
+
 def slhsp_teacher_forced(
     models: RunModels,
     episodes: Sequence[Episode],
@@ -107,15 +141,16 @@ def slhsp_teacher_forced(
     """Greedy (action, argument) at every step of each episode, the expert history given."""
     if models.skills is None or models.prior is None:
         raise ValueError("teacher-forced evaluation needs the run's trained skills and prior")
-    skills, prior = models.skills.eval(), models.prior.eval()
-    texts = subtask_texts(episodes, instructions, models.describer)
-    limit = models.config.model.max_text_tokens
-    flat = [text or "" for row in texts for text in row]
-    unique = sorted(set(flat))
-    ids = [tuple(row) for row in encode_texts(models.tokenizer, unique, limit)]
-    mean_of = dict(zip(unique, prior_means(prior, ids, 256, device), strict=True))
-    skill_means = [np.stack([mean_of[text or ""] for text in row]) for row in texts]
+    skills = models.skills.eval()
+    models.prior.eval()
     examples = [SkillExample(**steps_of(e), ends=ends_of(e)) for e in episodes]
+    texts: list[list[str | None]]
+    if instructions in SKILL_SOURCES:
+        texts = [[""] * len(e.subtasks) for e in episodes]
+        skill_means = _diagnostic_skills(models, examples, instructions, device)
+    else:
+        texts = subtask_texts(episodes, instructions, models.describer)
+        skill_means = _prior_skills(models, texts, device)
     takes = torch.zeros(models.spaces.action.num_actions, dtype=torch.bool)
     takes[sorted(models.spaces.action.interactions)] = True
     takes = takes.to(device)
