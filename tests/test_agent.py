@@ -34,6 +34,9 @@ class OracleDescriber:
     def __init__(self, episodes: list[Episode]) -> None:
         self.plans = {e.goal: [s.plan_text or "" for s in e.subtasks] for e in episodes}
 
+    def eval(self) -> OracleDescriber:
+        return self
+
     def next_instructions(self, goals: list[str], previous: list[list[str]]) -> list[str | None]:
         out: list[str | None] = []
         for goal, done in zip(goals, previous, strict=True):
@@ -240,7 +243,7 @@ def test_teacher_forced_predictions_follow_the_expert_history(agent: Hierarchica
     human = agent.teacher_forced(EPISODES[:2], "human")
     written = agent.teacher_forced(EPISODES[:2], "describer")
     assert len(human) == len(written) == 2
-    with pytest.raises(ValueError, match="plan, human or describer"):
+    with pytest.raises(ValueError, match="plan, human, describer"):
         agent.teacher_forced(EPISODES, "gold")
 
 

@@ -55,7 +55,6 @@ from slhsp.models.blocks import KVCache
 from slhsp.models.observation import previous_actions
 from slhsp.training.examples import collate_text, segment_ids
 from slhsp.training.run import RunModels, load_models
-from slhsp.training.validation import greedy_actions, prior_means
 
 RUNNING = ""
 END_OF_PLAN = "end_of_plan"
@@ -470,43 +469,13 @@ class HierarchicalAgent:
     def teacher_forced(
         self, episodes: Sequence[Episode], instructions: str = "plan", batch_size: int = 32
     ) -> list[tuple[np.ndarray, np.ndarray]]:
-        """Greedy (actions [T], arguments [T]) of each expert episode given the expert history.
+        """Greedy (actions [T], arguments [T]) of each expert episode given the expert history,
+        each ground-truth subtask decoded with the skill of ``instructions`` (plan, human,
+        describer, or the diagnostics posterior and zero); used for the offline v_exact (see
+        :func:`slhsp.evaluation.teacher_forcing.slhsp_teacher_forced`)."""
+        from slhsp.evaluation.teacher_forcing import slhsp_teacher_forced
 
-        Each ground-truth subtask is decoded with z = the prior mean of its instruction: its
-        plan text (``"plan"``), its human instruction (``"human"``), or what the describer
-        writes given the true earlier plan texts (``"describer"``; an end of plan reads as an
-        empty instruction). Used for the offline v_exact.
-        """
-        if instructions not in ("plan", "human", "describer"):
-            raise ValueError(f"instructions must be plan, human or describer, not {instructions!r}")
-        texts = [self._instructions_of(e, instructions, batch_size) for e in episodes]
-        flat = [text for episode_texts in texts for text in episode_texts]
-        means = prior_means(
-            self.models.prior, [tuple(ids) for ids in self._ids(flat)], batch_size, self.device
-        )
-        grouped, offset = [], 0
-        for episode_texts in texts:
-            grouped.append(np.stack(means[offset : offset + len(episode_texts)]))
-            offset += len(episode_texts)
-        takes = [self.space.needs_argument(a) for a in range(self.space.num_actions)]
-        return greedy_actions(self.models.skills, episodes, grouped, batch_size, self.device, takes)
-
-    def _instructions_of(self, episode: Episode, kind: str, batch_size: int) -> list[str]:
-        plans = [s.plan_text or "" for s in episode.subtasks]
-        if kind == "plan":
-            return plans
-        if kind == "human":
-            return [s.instruction or s.plan_text or "" for s in episode.subtasks]
-        if self.models.describer is None:
-            raise ValueError("this agent was loaded without a describer")
-        written: list[str] = []
-        for start in range(0, len(plans), batch_size):
-            indices = range(start, min(start + batch_size, len(plans)))
-            out = self.models.describer.next_instructions(
-                [episode.goal] * len(indices), [plans[:j] for j in indices]
-            )
-            written += [text or "" for text in out]
-        return written
+        return slhsp_teacher_forced(self.models, episodes, instructions, batch_size, self.device)
 
     # ---- internals --------------------------------------------------------------------------
 

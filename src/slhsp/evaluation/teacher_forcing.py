@@ -32,13 +32,12 @@ from collections.abc import Sequence
 import numpy as np
 import torch
 
-from slhsp.data.batching import pad_sequences
 from slhsp.data.episode import NO_ARGUMENT, Episode
 from slhsp.data.text import encode_texts
 from slhsp.models.describer import Describer
-from slhsp.training.examples import SkillExample, collate_skills, ends_of, map_batches, steps_of
+from slhsp.training.examples import SkillExample, ends_of, steps_of
 from slhsp.training.run import RunModels
-from slhsp.training.validation import posterior_parameters, prior_means
+from slhsp.training.validation import greedy_actions, posterior_parameters, prior_means
 
 INSTRUCTION_SOURCES = ("plan", "human", "describer")
 """What conditions each ground-truth subtask under teacher forcing."""
@@ -123,9 +122,10 @@ def _prior_skills(
 
 
 def _diagnostic_skills(
-    models: RunModels, examples: Sequence[SkillExample], source: str, device: torch.device | str
+    models: RunModels, episodes: Sequence[Episode], source: str, device: torch.device | str
 ) -> list[np.ndarray]:
     assert models.skills is not None
+    examples = [SkillExample(**steps_of(e), ends=ends_of(e)) for e in episodes]
     if source == "zero":
         return [np.zeros((len(e.ends), models.config.model.z_dim), np.float32) for e in examples]
     return [mean for mean, _ in posterior_parameters(models.skills, examples, 32, device)]
@@ -143,43 +143,16 @@ def slhsp_teacher_forced(
         raise ValueError("teacher-forced evaluation needs the run's trained skills and prior")
     skills = models.skills.eval()
     models.prior.eval()
-    examples = [SkillExample(**steps_of(e), ends=ends_of(e)) for e in episodes]
     texts: list[list[str | None]]
     if instructions in SKILL_SOURCES:
         texts = [[""] * len(e.subtasks) for e in episodes]
-        skill_means = _diagnostic_skills(models, examples, instructions, device)
+        skill_means = _diagnostic_skills(models, episodes, instructions, device)
     else:
         texts = subtask_texts(episodes, instructions, models.describer)
         skill_means = _prior_skills(models, texts, device)
-    takes = torch.zeros(models.spaces.action.num_actions, dtype=torch.bool)
-    takes[sorted(models.spaces.action.interactions)] = True
-    takes = takes.to(device)
-    paired = list(zip(examples, skill_means, strict=True))
-
-    def collate(items: list[tuple[SkillExample, np.ndarray]]) -> dict[str, torch.Tensor]:
-        batch = collate_skills([example for example, _ in items])
-        batch["z"] = pad_sequences([torch.from_numpy(z) for _, z in items], 0.0)
-        return batch
-
-    def run(batch: dict[str, torch.Tensor]) -> Predictions:
-        action_logits, argument_logits = skills.decode(
-            batch["observations"], batch["actions"], batch["arguments"], batch["step_valid"],
-            batch["z"], batch["segments"],
-        )  # fmt: skip
-        actions = action_logits.argmax(-1)
-        if argument_logits is None:
-            arguments = torch.full_like(actions, NO_ARGUMENT)
-        else:
-            arguments = torch.where(takes[actions], argument_logits.argmax(-1), NO_ARGUMENT)
-        lengths = batch["step_valid"].sum(1).tolist()
-        actions_np, arguments_np = actions.cpu().numpy(), arguments.cpu().numpy()
-        return [
-            (actions_np[i, :n].copy(), arguments_np[i, :n].copy()) for i, n in enumerate(lengths)
-        ]
-
-    predictions: Predictions = map_batches(
-        paired, collate, run, batch_size, device, [len(e) for e in episodes]
-    )
+    action_space = models.spaces.action
+    takes = [a in action_space.interactions for a in range(action_space.num_actions)]
+    predictions = greedy_actions(skills, episodes, skill_means, batch_size, device, takes)
     for (actions, arguments), episode, row in zip(predictions, episodes, texts, strict=True):
         for subtask, text in zip(episode.subtasks, row, strict=True):
             if text is None:  # the describer ended the plan: the agent would not act here
