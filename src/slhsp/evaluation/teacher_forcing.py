@@ -122,13 +122,17 @@ def _prior_skills(
 
 
 def _diagnostic_skills(
-    models: RunModels, episodes: Sequence[Episode], source: str, device: torch.device | str
+    models: RunModels,
+    episodes: Sequence[Episode],
+    source: str,
+    batch_size: int,
+    device: torch.device | str,
 ) -> list[np.ndarray]:
     assert models.skills is not None
     examples = [SkillExample(**steps_of(e), ends=ends_of(e)) for e in episodes]
     if source == "zero":
         return [np.zeros((len(e.ends), models.config.model.z_dim), np.float32) for e in examples]
-    return [mean for mean, _ in posterior_parameters(models.skills, examples, 32, device)]
+    return [mean for mean, _ in posterior_parameters(models.skills, examples, batch_size, device)]
 
 
 def slhsp_teacher_forced(
@@ -146,7 +150,7 @@ def slhsp_teacher_forced(
     texts: list[list[str | None]]
     if instructions in SKILL_SOURCES:
         texts = [[""] * len(e.subtasks) for e in episodes]
-        skill_means = _diagnostic_skills(models, episodes, instructions, device)
+        skill_means = _diagnostic_skills(models, episodes, instructions, batch_size, device)
     else:
         texts = subtask_texts(episodes, instructions, models.describer)
         skill_means = _prior_skills(models, texts, device)
