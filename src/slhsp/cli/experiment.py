@@ -85,6 +85,11 @@ def experiment(
         f"{name}: trained {trained} stage(s) in {len(activity.trained)} run(s), computed "
         f"{len(activity.evaluated)} evaluation(s) in {activity.seconds:.0f} s"
     )
+    if activity.busy:
+        typer.echo(
+            f"{name}: skipped {len(activity.busy)} run(s) that another process was using "
+            f"({', '.join(activity.busy)}); run the command again when it is done to fill them in"
+        )
     for path in activity.outputs:
         typer.echo(f"  {path}")
     markdown = [p for p in activity.outputs if p.suffix == ".md"]

@@ -320,12 +320,9 @@ def _offline(
 
 def _offline_predictor(run_dir: Path, config: Config, sources: Sequence[str]) -> Any:
     if config.method == "slhsp":
-        from slhsp.evaluation.teacher_forcing import slhsp_teacher_forced
-        from slhsp.training.run import load_models
+        from slhsp.evaluation.teacher_forcing import slhsp_run_predictor
 
-        stages = ("skills", "prior") + (("describer",) if "describer" in sources else ())
-        models = load_models(run_dir, "cpu", stages)
-        return lambda episodes, source: slhsp_teacher_forced(models, episodes, source)
+        return slhsp_run_predictor(run_dir, with_describer="describer" in sources)
     from slhsp.policy import load_policy
 
     return policy_teacher_forced(load_policy(run_dir, "cpu"))

@@ -27,7 +27,8 @@ prior stage's ``z_from_prior_plan`` exact accuracy in ``metrics.json``.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -36,7 +37,7 @@ from slhsp.data.episode import NO_ARGUMENT, Episode
 from slhsp.data.text import encode_texts
 from slhsp.models.describer import Describer
 from slhsp.training.examples import SkillExample, ends_of, steps_of
-from slhsp.training.run import RunModels
+from slhsp.training.run import RunModels, load_models
 from slhsp.training.validation import greedy_actions, posterior_parameters, prior_means
 
 INSTRUCTION_SOURCES = ("plan", "human", "describer")
@@ -163,3 +164,13 @@ def slhsp_teacher_forced(
                 actions[subtask.start : subtask.end + 1] = -1
                 arguments[subtask.start : subtask.end + 1] = NO_ARGUMENT
     return [(a.astype(np.int64), g.astype(np.int64)) for a, g in predictions]
+
+
+def slhsp_run_predictor(
+    run_dir: Path, with_describer: bool = False
+) -> Callable[[Sequence[Episode], str], Predictions]:
+    """:func:`slhsp_teacher_forced` of an SLHSP run folder's networks, on the CPU (the describer
+    is loaded only when ``with_describer``: the ``"describer"`` source needs it)."""
+    stages = ("skills", "prior") + (("describer",) if with_describer else ())
+    models = load_models(run_dir, "cpu", stages)
+    return lambda episodes, source: slhsp_teacher_forced(models, episodes, source)

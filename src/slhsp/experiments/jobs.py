@@ -200,11 +200,9 @@ def offline_predictor(run_dir: Path) -> Callable[[Sequence[Episode], str], Any]:
 
     method = run_method(run_dir)
     if method == "slhsp":
-        from slhsp.evaluation.teacher_forcing import slhsp_teacher_forced
-        from slhsp.training.run import load_models
+        from slhsp.evaluation.teacher_forcing import slhsp_run_predictor
 
-        models = load_models(run_dir, "cpu", ("skills", "prior"))
-        return lambda episodes, source: slhsp_teacher_forced(models, episodes, source)
+        return slhsp_run_predictor(run_dir)
     return _policy_predictor(run_dir, method)
 
 
