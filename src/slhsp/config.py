@@ -94,6 +94,10 @@ class SkillsConfig(StageConfig):
     encoder_goal: bool = Field(False, description="the skill encoder q also reads the goal")
     # annotations of one trajectory share its steps; q does not read the goal by default
     one_per_trajectory: bool = Field(True, description="learn from each trajectory once")
+    # not in the paper (0 = the paper): an ablation that makes the decoder act without a skill
+    skill_dropout: float = Field(
+        0.0, ge=0, le=1, description="chance that a segment's z is replaced by 0 in training"
+    )
 
 
 class DescriberConfig(StageConfig):

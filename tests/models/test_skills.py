@@ -127,3 +127,20 @@ def test_elbo_loss_counts_steps_and_weights_the_kl_by_beta(estimator: str) -> No
     assert torch.allclose(with_beta.total - zero_beta.total, kl, atol=1e-4)
     with_beta.total.backward()
     assert model.encoder.head.linear.weight.grad is not None
+
+
+def test_skill_dropout_hides_z_from_the_decoder_in_training_only() -> None:
+    batch = step_batch()
+    model = _model().train()
+    model.zero_grad()
+    model.loss(batch, 0.0, skill_dropout=1.0).total.backward()
+    grads = [p.grad for p in model.encoder.parameters() if p.grad is not None]
+    assert all(float(g.abs().sum()) == 0.0 for g in grads)  # no z reached the decoder
+    model.zero_grad()
+    model.loss(batch, 0.0, skill_dropout=0.0).total.backward()
+    assert float(model.encoder.head.linear.weight.grad.abs().sum()) > 0  # type: ignore[union-attr]
+    model.eval()
+    torch.manual_seed(5)
+    kept = model.loss(batch, 0.0, skill_dropout=0.0).total
+    torch.manual_seed(5)
+    assert torch.equal(kept, model.loss(batch, 0.0, skill_dropout=1.0).total)

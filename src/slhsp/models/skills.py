@@ -227,12 +227,15 @@ class SkillModel(nn.Module):
         batch: dict[str, Tensor],
         beta: float,
         kl_estimator: KLEstimator = "analytic",
+        skill_dropout: float = 0.0,
     ) -> LossOutput:
         """Negative Eq. 5 summed over steps: -log p(a | z, history) + beta * KL(q || N(0, I)).
 
         z is sampled from q with the reparameterisation trick; the KL of each segment is the
         analytic one (``analytic``) or the one-sample estimate log q(z) - log p(z) of Eq. 5
-        (``sample``). Unit: a step.
+        (``sample``). Unit: a step. ``skill_dropout`` (not in the paper; 0 there): in training
+        mode, each segment's z is replaced by 0, the unit prior's mean, with this chance before
+        decoding, so the decoder also learns to act from its observations alone.
         """
         observations, actions, arguments = (
             batch["observations"],
@@ -256,6 +259,9 @@ class SkillModel(nn.Module):
         else:
             kl = (posterior.log_prob(z) - unit.log_prob(z)).sum(-1)
         kl = (kl * segment_valid).sum()
+        if self.training and skill_dropout > 0:
+            kept = torch.rand(z.shape[:-1], device=z.device) >= skill_dropout  # [B, J]
+            z = z * kept[..., None].to(z.dtype)
         action_logits, argument_logits = self.decode(
             observations, actions, arguments, step_valid, z, segments, observation_features=features
         )

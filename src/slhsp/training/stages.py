@@ -562,10 +562,10 @@ def skills_job(run: Run, examples: list[SkillExample]) -> StageJob:
     cfg = run.config
     seed_initialisation(run, "skills")
     model = build_skills(cfg, run.spaces, run.vocab_size)
-    beta, estimator = cfg.skills.beta, cfg.skills.kl_estimator
+    beta, estimator, dropout = cfg.skills.beta, cfg.skills.kl_estimator, cfg.skills.skill_dropout
 
     def loss(m: Any, batch: dict[str, torch.Tensor]) -> Any:
-        return m.loss(batch, beta, estimator)
+        return m.loss(batch, beta, estimator, dropout)
 
     return StageJob("skills", model, loss, examples, collate_skills, cfg.skills)
 
