@@ -135,7 +135,8 @@ def test_skill_dropout_hides_z_from_the_decoder_in_training_only() -> None:
     model.zero_grad()
     model.loss(batch, 0.0, skill_dropout=1.0).total.backward()
     grads = [p.grad for p in model.encoder.parameters() if p.grad is not None]
-    assert all(float(g.abs().sum()) == 0.0 for g in grads)  # no z reached the decoder
+    assert grads  # the encoder is still in the graph ...
+    assert all(float(g.abs().sum()) == 0.0 for g in grads)  # ... but no z reached the decoder
     model.zero_grad()
     model.loss(batch, 0.0, skill_dropout=0.0).total.backward()
     assert float(model.encoder.head.linear.weight.grad.abs().sum()) > 0  # type: ignore[union-attr]
