@@ -127,10 +127,13 @@ def _name(state: State, index: int) -> str:
 
 
 def resolve(state: State, class_id: int, applies: Callable[[int], str]) -> tuple[int, str]:
-    """The first object of ``class_id`` in reach (the aimed one, else the one nearest the view
-    centre) for which ``applies`` returns '' (and ''), or (-1, the reason for the first one)."""
+    """The first object of ``class_id`` in reach (the one a navigator chose, else the aimed one,
+    else the one nearest the view centre) for which ``applies`` returns '' (and ''), or (-1,
+    the reason for the first one)."""
     reach = state.view().reach
     matches = reach[state.classes[reach] == class_id]
+    if state.preferred >= 0 and matches.size > 1 and state.preferred in matches:
+        matches = np.concatenate(([state.preferred], matches[matches != state.preferred]))
     if matches.size == 0:
         return -1, f"no {human_name(CLASSES[class_id])} in reach"
     first_reason = ""

@@ -5,7 +5,17 @@ trial); ``step(action, argument)`` executes one of the 13 actions (an interactio
 object class id); the episode ends on Stop, after ``max_steps`` actions or ``max_failures``
 failed ones (ALFRED's limits: 1000 and 10). For subtask evaluation, ``replay(episode, t)``
 executes the expert's first t actions (they do not count against the limits) and
-``start_subtask(episode, j)`` arms the check of subtask j.
+``start_subtask(episode, j)`` arms the check of subtask j. Subgoals are checked as ALFRED
+checks them (:mod:`slhsp.envs.alfred.subgoals`): in a whole task the expert plan's subgoal
+index advances after every step whose check holds (``subgoals_completed``), and the goal
+conditions are ALFRED's (``goal_conditions``, the GC metric).
+
+Navigators for "+nav" (``navigator=``): ``pose`` goes to the target pose of the expert
+plan's GotoLocation that the instruction names (the first not yet reached whose class
+matches; else as ``scene``), ``scene`` reads only the scene and the planned instructions: it
+goes to where the object the next instruction acts on is in reach, choosing the instance the
+interaction that follows then acts on; ``expert`` replays the expert's own GotoLocation
+actions (for ceilings: the agent must stand where the expert stood).
 
 Many environments share one :class:`~slhsp.envs.alfred.scene.SceneLibrary` (``AlfredEnv.many``):
 scenes and initial task states are built once and copied on reset, so hundreds of environments
@@ -20,13 +30,15 @@ import numpy as np
 
 from slhsp.data.episode import NO_ARGUMENT, Episode
 from slhsp.envs.alfred.actions import ACTIONS, INTERACTIONS, STOP, execute
-from slhsp.envs.alfred.goals import SubgoalCheck, goal_satisfied
-from slhsp.envs.alfred.navigator import shortest_path
-from slhsp.envs.alfred.objects import CLASS_ID, CLASSES, SLICES, lookup_class
+from slhsp.envs.alfred.goals import goal_conditions, goal_satisfied
+from slhsp.envs.alfred.mentions import acted_on
+from slhsp.envs.alfred.navigator import path_to_instances, path_to_pose, shortest_path
+from slhsp.envs.alfred.objects import CLASS_ID, CLASSES, IS_MOVABLE, SLICES, lookup_class
 from slhsp.envs.alfred.paths import TrialRef
 from slhsp.envs.alfred.scene import SceneLibrary
 from slhsp.envs.alfred.state import State, initial_state
-from slhsp.envs.alfred.trial import Trial
+from slhsp.envs.alfred.subgoals import SubgoalProgress
+from slhsp.envs.alfred.trial import Subgoal, Trial
 from slhsp.envs.alfred.view import FEATURES, ROWS, VOCAB_SIZES, describe
 from slhsp.envs.base import ActionSpace, Environment, ObservationSpec, StepResult
 
@@ -36,6 +48,8 @@ OBSERVATION_SPEC = ObservationSpec(
 )
 STATE_CACHE_SIZE = 512
 """Initial task states kept per library (each a few kB)."""
+NAVIGATORS = ("pose", "scene", "expert")
+"""The navigators ``AlfredEnv.navigate`` can be (see the module docstring)."""
 
 
 def trial_ref(episode: Episode) -> TrialRef:
@@ -63,8 +77,12 @@ class AlfredEnv(Environment):
         alfred_root: str | Path | None = None,
         max_steps: int = 1000,
         max_failures: int = 10,
+        navigator: str = "pose",
     ) -> None:
+        if navigator not in NAVIGATORS:
+            raise ValueError(f"unknown navigator {navigator!r}; known: {', '.join(NAVIGATORS)}")
         self.library = library if library is not None else SceneLibrary(alfred_root)
+        self.navigator = navigator
         self.max_steps = max_steps
         self.max_failures = max_failures
         self._state: State | None = None
@@ -72,7 +90,7 @@ class AlfredEnv(Environment):
         self._steps = 0
         self._failures = 0
         self._done = False
-        self._check: SubgoalCheck | None = None
+        self._progress: SubgoalProgress | None = None
 
     @classmethod
     def many(
@@ -107,7 +125,7 @@ class AlfredEnv(Environment):
         self._state = initial.copy()
         self._steps = self._failures = 0
         self._done = False
-        self._check = None
+        self._progress = SubgoalProgress(self._state, trial.subgoals)
         return self.observation()
 
     @property
@@ -143,6 +161,8 @@ class AlfredEnv(Environment):
             reason = f"bad action ({action!r}, {argument!r}): {error}"
         self._steps += 1
         state.last_failed = bool(reason)
+        if self._progress is not None:
+            self._progress.update(state, int(action))
         if reason:
             self._failures += 1
         self._done = (
@@ -158,6 +178,22 @@ class AlfredEnv(Environment):
         assert trial.task_type is not None and trial.pddl is not None
         return goal_satisfied(self.state, trial.task_type, trial.pddl)
 
+    def goal_conditions(self) -> tuple[int, int]:
+        """(goal conditions met, goal conditions) of the trial's goal now (ALFRED's GC)."""
+        trial = self.trial
+        assert trial.task_type is not None and trial.pddl is not None
+        return goal_conditions(self.state, trial.task_type, trial.pddl)
+
+    def subgoals_completed(self) -> int | None:
+        """How many subgoals of the expert plan have been completed in order (ALFRED's
+        subgoal index; in subtask mode counted from the armed subtask's first subgoal)."""
+        return None if self._progress is None else self._progress.completed
+
+    def subgoal_kind(self, index: int) -> str:
+        """The kind of the expert plan's subgoal ``index`` ("" past the end)."""
+        subgoals = self.trial.subgoals
+        return subgoals[index].kind if 0 <= index < len(subgoals) else ""
+
     def replay(self, episode: Episode, until_step: int) -> np.ndarray:
         """Reset to ``episode`` and execute its first ``until_step`` expert actions; they do not
         count against the step and failure limits."""
@@ -167,6 +203,7 @@ class AlfredEnv(Environment):
             state.last_failed = bool(
                 execute(state, int(episode.actions[t]), int(episode.action_args[t]))
             )
+        self._progress = None  # the expert's steps are not tracked; start_subtask arms
         return self.observation()
 
     def start_subtask(self, episode: Episode, index: int) -> None:
@@ -175,44 +212,118 @@ class AlfredEnv(Environment):
         subgoals = self.trial.subgoals_within(subtask.start, subtask.end)
         if not subgoals:
             raise ValueError(f"episode {episode.episode_id!r}: subtask {index} covers no subgoal")
-        self._check = SubgoalCheck.arm(self.state, subgoals)
+        self.start_subgoals(subgoals[0].index, subgoals[-1].index)
 
-    def start_subgoal(self, index: int) -> None:
-        """Arm the check of plan subgoal ``index`` of the current trial."""
-        self._check = SubgoalCheck.arm(self.state, [self.trial.subgoals[index]])
+    def start_subgoals(self, first: int, last: int) -> None:
+        """Arm ALFRED's checks of plan subgoals ``first..last`` (inclusive), in order."""
+        self._progress = SubgoalProgress(self.state, self.trial.subgoals, first, last)
 
     def subtask_done(self) -> bool:
-        """Whether the armed subtask's condition holds."""
-        if self._check is None:
+        """Whether every subgoal of the armed subtask has been completed."""
+        if self._progress is None:
             raise RuntimeError("AlfredEnv: call start_subtask() first")
-        return self._check.done(self.state)
+        return self._progress.done
 
     def describe(self) -> str:
         """The current view as a short text."""
         return describe(self.state)
 
-    def navigate(self, target: str) -> list[tuple[int, int]] | None:
-        """Navigation actions that bring an object of ``target`` in reach.
+    def navigate(self, target: str, following: str | None = None) -> list[tuple[int, int]] | None:
+        """Navigation actions for the instruction ``target`` by this env's navigator.
 
         ``target`` is a class name, a human name ("garbage can") or a template instruction
-        ("Go to the garbage can"); None when it names no class or no pose reaches one.
+        ("Go to the garbage can"); ``following`` is the planned instruction after it (the
+        ``scene`` navigator goes to what that one acts on). None when ``target`` names no class
+        or no pose can be reached.
         """
-        text = target.strip().rstrip(".")
-        lowered = text.lower()
-        for prefix in ("go to the ", "go to a ", "go to "):
-            if lowered.startswith(prefix):
-                text = text[len(prefix) :]
-                break
-        name = lookup_class(text)
+        name = _goto_class(target)
         if name is None:
             return None
+        state = self.state
+        state.preferred = -1
         classes = {CLASS_ID[name]}
         if name in SLICES:
             classes.add(CLASS_ID[SLICES[name][0]])
-        path = shortest_path(self.state, classes)
+        path: list[int] | None = None
+        if self.navigator in ("pose", "expert"):
+            subgoal = self._next_goto(classes)
+            if subgoal is not None and self.navigator == "expert":
+                return self._expert_steps(subgoal)
+            if subgoal is not None:
+                assert subgoal.location is not None
+                path = path_to_pose(state, subgoal.location)
+        if path is None:
+            path = self._scene_path(classes, following)
         return None if path is None else [(action, NO_ARGUMENT) for action in path]
+
+    def _next_goto(self, classes: set[int]) -> Subgoal | None:
+        """The first GotoLocation of the expert plan not yet reached whose class is one of
+        ``classes``."""
+        start = self._progress.completed if self._progress is not None else 0
+        for subgoal in self.trial.subgoals[start:]:
+            if subgoal.kind == "GotoLocation" and CLASS_ID[subgoal.target] in classes:
+                return subgoal
+        return None
+
+    def _expert_steps(self, subgoal: Subgoal) -> list[tuple[int, int]]:
+        """The expert's own actions of ``subgoal``."""
+        from slhsp.envs.alfred.replay import expert_actions
+
+        actions, arguments = expert_actions(self.trial)
+        first, last = self.trial.subgoal_spans()[subgoal.index]
+        return [(int(actions[t]), int(arguments[t])) for t in range(first, last + 1)]
+
+    def _scene_path(self, classes: set[int], following: str | None) -> list[int] | None:
+        """To where the next instruction's object is in reach (choosing, and marking for the
+        interaction, the instance), else to the nearest instance of ``classes``."""
+        state = self.state
+        wanted = acted_on(following) if following else None
+        if wanted is not None:
+            candidates = _candidates(state, CLASS_ID[wanted], classes)
+            found = path_to_instances(state, candidates)
+            if found is not None:
+                path, state.preferred = found
+                return path
+        return shortest_path(state, classes)
 
     @property
     def done(self) -> bool:
         """Whether the episode has ended (Stop or a limit)."""
         return self._done
+
+
+def _goto_class(text: str) -> str | None:
+    """The class a navigation instruction names ("Go to the X", or just X)."""
+    text = text.strip().rstrip(".")
+    lowered = text.lower()
+    for prefix in ("go to the ", "go to a ", "go to "):
+        if lowered.startswith(prefix):
+            text = text[len(prefix) :]
+            break
+    return lookup_class(text)
+
+
+def _candidates(state: State, class_id: int, near_classes: set[int]) -> list[int]:
+    """Instances of ``class_id`` the next interaction may act on: not carried, preferring
+    those not yet moved by the agent and (for movables) those in or on a ``near_classes``."""
+    _, carried = state.masks()
+    found = [
+        i
+        for i in np.flatnonzero((state.classes == class_id) & state.active)
+        if not carried[i]
+    ]
+    if IS_MOVABLE[class_id]:
+        fresh = [i for i in found if not state.moved[i]]
+        found = fresh or found
+        inside = [i for i in found if _within(state, int(i), near_classes)]
+        found = inside or found
+    return [int(i) for i in found]
+
+
+def _within(state: State, index: int, classes: set[int]) -> bool:
+    parent = int(state.parent[index])
+    while parent >= 0:
+        if int(state.classes[parent]) in classes:
+            return True
+        parent = int(state.parent[parent])
+    return False

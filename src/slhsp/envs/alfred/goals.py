@@ -1,46 +1,35 @@
-"""Goal checks for the 7 ALFRED task types and subgoal checks for the 8 subgoal kinds.
+"""Goal checks and goal conditions of the 7 ALFRED task types.
 
-Types are matched exactly, by class id (ALFRED's own checker matches names as substrings, so
-that "Pot" also matches "Potato"; this one does not). "In R" means directly inside or on an
-object of class R (the object is not held). For sliced tasks (``object_sliced``) the target is
-the piece class (``AppleSliced`` for Apple).
+As ALFRED's ``env/tasks.py``: each task type has a list of goal conditions
+(``goal_conditions_met``: how many hold, of how many), the goal is met when all of them hold,
+and the goal-condition success (GC) of an episode is the fraction that hold at its end. Types
+are matched exactly, by class id (ALFRED's own checker matches names as substrings, so that
+"Pot" also matches "Potato"; this one does not). "In R" means directly inside or on an object
+of class R (the object is not held). For sliced tasks (``object_sliced``) the target is the
+piece class (``AppleSliced`` for Apple), and "a piece exists" is one more condition (two for
+pick_two_obj_and_place).
 
-Task goals (from ``pddl_params``: object O, parent P, movable receptacle M, toggle L):
+Conditions (from ``pddl_params``: object O, parent P, movable receptacle M, toggle L):
 
 - pick_and_place_simple: some O is in a P.
-- pick_two_obj_and_place: one P holds two different O.
-- look_at_obj_in_light: the agent holds an O and an L that is on is in view.
-- pick_heat_then_place_in_recep: some hot O is in a P.
-- pick_cool_then_place_in_recep: some cold O is in a P.
-- pick_clean_then_place_in_recep: some clean O is in a P.
-- pick_and_place_with_movable_recep: some O is in an M that is in a P.
+- pick_two_obj_and_place: one P holds two O (each counts: min(count, 2) of 2).
+- look_at_obj_in_light: the agent holds an O; an L that is on is in view.
+- pick_heat/cool/clean_then_place_in_recep: some O is in a P; some O is hot / cold / clean;
+  some O in a P is hot / cold / clean.
+- pick_and_place_with_movable_recep: some O is in an M; some M is in a P; some M that holds
+  an O is in a P.
 
-Subgoal checks, armed on the state at the start of the subgoal (``SubgoalCheck``); each names
-the class it acts on (from the plan: the object picked, put, heated, ...):
-
-- GotoLocation X: an X (or a piece of a sliced X) is in reach, or the agent stands at the
-  subgoal's planned location (cell and rotation).
-- PickupObject O: the agent holds an O.
-- PutObject O into R: more O are in an R than when armed.
-- HeatObject / CoolObject / CleanObject O: the agent holds an O that is hot / cold / clean
-  (the expert's segments end with the object back in hand).
-- SliceObject O: at least k more O have been sliced than when armed (k = number of consecutive
-  SliceObject subgoals the check covers; ALFRED annotators describe two slices as one step).
-- ToggleObject L: more L are on than when armed.
+The subgoal checks are ALFRED's too, in :mod:`slhsp.envs.alfred.subgoals`.
 """
 
 from __future__ import annotations
-
-from collections.abc import Sequence
-from dataclasses import dataclass
 
 import numpy as np
 
 from slhsp.envs.alfred.objects import CLASS_ID, SLICES
 from slhsp.envs.alfred.state import CLEAN, COLD, HOT, ON, State
-from slhsp.envs.alfred.trial import PddlParams, Subgoal
+from slhsp.envs.alfred.trial import PddlParams
 
-_STATE_FLAG = {"HeatObject": HOT, "CoolObject": COLD, "CleanObject": CLEAN}
 _PLACE_FLAG = {
     "pick_heat_then_place_in_recep": HOT,
     "pick_cool_then_place_in_recep": COLD,
@@ -75,107 +64,43 @@ def count_inside(state: State, object_class: int, receptacle_class: int) -> int:
 
 def goal_satisfied(state: State, task_type: str, pddl: PddlParams) -> bool:
     """Whether ``state`` meets the goal of a ``task_type`` task with parameters ``pddl``."""
+    met, total = goal_conditions(state, task_type, pddl)
+    return met == total
+
+
+def goal_conditions(state: State, task_type: str, pddl: PddlParams) -> tuple[int, int]:
+    """(conditions met, conditions) of the task's goal in ``state`` (ALFRED's GC)."""
     target = target_class(pddl)
     objects = _of_class(state, target)
+    met, total = 0, 0
+    if pddl.object_sliced:
+        need = 2 if task_type == "pick_two_obj_and_place" else 1
+        met, total = min(objects.size, need), need
     if task_type == "look_at_obj_in_light":
-        if state.held < 0 or int(state.classes[state.held]) != target:
-            return False
+        held = state.held >= 0 and int(state.classes[state.held]) == target
         lamp = CLASS_ID[pddl.toggle_target]
         view = state.view()
         seen = np.concatenate((view.objects, view.reach))
-        return bool(np.any((state.classes[seen] == lamp) & (state.flags[seen, ON] == 1)))
+        lit = bool(np.any((state.classes[seen] == lamp) & (state.flags[seen, ON] == 1)))
+        return met + held + lit, total + 2
     parent = CLASS_ID[pddl.parent_target]
     if task_type == "pick_and_place_with_movable_recep":
-        mrecep = CLASS_ID[pddl.mrecep_target]
-        containers = state.parent[_inside(state, objects, mrecep)]
-        return _inside(state, containers, parent).size > 0
+        mrecep = _of_class(state, CLASS_ID[pddl.mrecep_target])
+        holding = np.unique(
+            state.parent[_inside(state, objects, int(CLASS_ID[pddl.mrecep_target]))]
+        )
+        stacked = _inside(state, holding, parent)
+        placed = _inside(state, mrecep, parent)
+        return met + (holding.size > 0) + (placed.size > 0) + (stacked.size > 0), total + 3
     placed = _inside(state, objects, parent)
     if task_type == "pick_two_obj_and_place":
-        if placed.size < 2:
-            return False
-        return bool(np.bincount(state.parent[placed]).max() >= 2)
+        most = int(np.bincount(state.parent[placed]).max()) if placed.size else 0
+        return met + min(most, 2), total + 2
     if task_type in _PLACE_FLAG:
-        return bool(np.any(state.flags[placed, _PLACE_FLAG[task_type]]))
+        flag = _PLACE_FLAG[task_type]
+        marked = bool(np.any(state.flags[objects, flag]))
+        both = bool(np.any(state.flags[placed, flag]))
+        return met + (placed.size > 0) + marked + both, total + 3
     if task_type == "pick_and_place_simple":
-        return placed.size > 0
+        return met + (placed.size > 0), total + 1
     raise ValueError(f"unknown task type {task_type!r}")
-
-
-def _sliced_count(state: State, class_id: int) -> int:
-    return sum(
-        1
-        for whole in state.pieces
-        if int(state.classes[whole]) == class_id and not state.active[whole]
-    )
-
-
-def _on_count(state: State, class_id: int) -> int:
-    objects = _of_class(state, class_id)
-    return int(state.flags[objects, ON].sum())
-
-
-@dataclass(frozen=True)
-class SubgoalCheck:
-    """The success condition of one subtask (one or more consecutive plan subgoals), armed on
-    the state at its start."""
-
-    subgoals: tuple[Subgoal, ...]
-    baseline: tuple[int, ...]
-
-    @classmethod
-    def arm(cls, state: State, subgoals: Sequence[Subgoal]) -> SubgoalCheck:
-        """Record what the conditions compare against (counts at the start)."""
-        return cls(tuple(subgoals), tuple(_count(state, s) for s in subgoals))
-
-    def done(self, state: State) -> bool:
-        """Whether every covered subgoal's condition holds now."""
-        slices: dict[int, int] = {}
-        for subgoal, base in zip(self.subgoals, self.baseline, strict=True):
-            if subgoal.kind == "SliceObject":
-                target = CLASS_ID[subgoal.target]
-                slices[target] = slices.get(target, base) + 1
-                continue
-            if not _holds(state, subgoal, base):
-                return False
-        return all(_sliced_count(state, c) >= need for c, need in slices.items())
-
-
-def _count(state: State, subgoal: Subgoal) -> int:
-    target = CLASS_ID[subgoal.target]
-    if subgoal.kind == "PutObject" and subgoal.receptacle:
-        return count_inside(state, target, CLASS_ID[subgoal.receptacle])
-    if subgoal.kind == "SliceObject":
-        return _sliced_count(state, target)
-    if subgoal.kind == "ToggleObject":
-        return _on_count(state, target)
-    return 0
-
-
-def _holds(state: State, subgoal: Subgoal, base: int) -> bool:
-    target = CLASS_ID[subgoal.target]
-    kind = subgoal.kind
-    if kind == "GotoLocation":
-        reach_classes = state.classes[state.view().reach]
-        piece = CLASS_ID[SLICES[subgoal.target][0]] if subgoal.target in SLICES else target
-        if np.any((reach_classes == target) | (reach_classes == piece)):
-            return True
-        if subgoal.location is None:
-            return False
-        gx, gz, rotation, _ = subgoal.location
-        return state.cell == state.scene.cell_of(gx, gz) and state.rotation == rotation
-    if kind == "PickupObject":
-        return state.held >= 0 and int(state.classes[state.held]) == target
-    if kind == "PutObject":
-        if not subgoal.receptacle:
-            return False
-        return count_inside(state, target, CLASS_ID[subgoal.receptacle]) > base
-    if kind in _STATE_FLAG:
-        held = state.held
-        return (
-            held >= 0
-            and int(state.classes[held]) == target
-            and bool(state.flags[held, _STATE_FLAG[kind]])
-        )
-    if kind == "ToggleObject":
-        return _on_count(state, target) > base
-    raise ValueError(f"unknown subgoal kind {kind!r}")

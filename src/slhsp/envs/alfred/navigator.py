@@ -1,10 +1,16 @@
-"""Shortest navigation to a pose from which an object of a given class is in reach.
+"""Shortest navigation in the symbolic scene: to a pose, or to where an object is in reach.
 
-Breadth-first search over agent poses (cell, rotation, horizon) with the five navigation actions.
-A pose is a goal when an instance of the class is in reach there by the rules of
-:mod:`slhsp.envs.alfred.view` (an object inside a closed container counts by its outermost
-container, which is what the agent must go to). Used by the "+nav" agents (a rule-based
-navigator with ground-truth information, as in the paper) and by checks.
+Breadth-first search over agent poses (cell, rotation, horizon) with the five navigation
+actions. Goals:
+
+- a pose (``path_to_pose``): the GotoLocation target pose of the expert plan (the ``pose``
+  navigator of "+nav");
+- a class (``shortest_path``): any pose from which an instance is in reach by the rules of
+  :mod:`slhsp.envs.alfred.view`;
+- instances (``path_to_instances``): poses from which one of the given objects is in reach; it
+  also says which one, so that the interaction that follows can act on it (the ``scene``
+  navigator). An object inside a closed container needs its outermost closed container in
+  reach, and itself in reach once that is opened (when some pose has both).
 """
 
 from __future__ import annotations
@@ -16,6 +22,7 @@ import numpy as np
 from slhsp.envs.alfred.actions import LOOK_DOWN, LOOK_UP, MOVE_AHEAD, ROTATE_LEFT, ROTATE_RIGHT
 from slhsp.envs.alfred.geometry import GRID, HORIZON_MAX, HORIZON_MIN, HORIZON_STEP, relative_from
 from slhsp.envs.alfred.objects import IS_MOVABLE, IS_OPENABLE
+from slhsp.envs.alfred.scene import Scene
 from slhsp.envs.alfred.state import OPEN, State
 from slhsp.envs.alfred.view import (
     MOVABLE_REACH,
@@ -30,19 +37,40 @@ HORIZONS = tuple(range(HORIZON_MIN, HORIZON_MAX + 1, HORIZON_STEP))
 
 def goal_poses(state: State, class_ids: set[int]) -> np.ndarray:
     """[cells, 4, horizons] bool: poses from which an instance of ``class_ids`` is in reach."""
-    scene = state.scene
-    cells = scene.cells.astype(np.float64) * GRID
-    goal = np.zeros((scene.num_cells, 4, len(HORIZONS)), dtype=bool)
-    hidden, carried = state.masks()
-    targets = [
+    goal = np.zeros((state.scene.num_cells, 4, len(HORIZONS)), dtype=bool)
+    for index in _instances(state, class_ids):
+        goal |= instance_poses(state, index)
+    return goal
+
+
+def _instances(state: State, class_ids: set[int]) -> list[int]:
+    """Active, not carried objects of ``class_ids``."""
+    _, carried = state.masks()
+    return [
         i
         for i in range(state.num_objects)
         if state.active[i] and int(state.classes[i]) in class_ids and not carried[i]
     ]
+
+
+def instance_poses(state: State, index: int) -> np.ndarray:
+    """[cells, 4, horizons] bool: poses from which object ``index`` can be acted on (inside a
+    closed container: the container in reach, and the object too where some pose has both)."""
+    hidden, _ = state.masks()
+    if not hidden[index]:
+        return _reach_poses(state, {index})
+    container = _reach_poses(state, {_outermost_closed(state, index)})
+    both = container & _reach_poses(state, {index})
+    return both if both.any() else container
+
+
+def _reach_poses(state: State, objects: set[int]) -> np.ndarray:
+    """Poses from which one of ``objects`` is in reach, as if nothing hid it."""
+    scene = state.scene
+    cells = scene.cells.astype(np.float64) * GRID
+    goal = np.zeros((scene.num_cells, 4, len(HORIZONS)), dtype=bool)
     statics, movables = set(), set()
-    for index in targets:
-        if hidden[index]:
-            index = _outermost_closed(state, index)
+    for index in objects:
         (movables if IS_MOVABLE[state.classes[index]] else statics).add(index)
     camera_y = state.camera_y
     for index in statics:
@@ -61,10 +89,11 @@ def goal_poses(state: State, class_ids: set[int]) -> np.ndarray:
             near = (distance <= MOVABLE_REACH) & (np.abs(angle) <= MOVABLE_REACH_ANGLE)
             for h, horizon in enumerate(HORIZONS):
                 goal[:, rotation, h] |= near & (np.abs(down - horizon) <= MOVABLE_REACH_PITCH)
-    ids = {state.ids[i] for i in movables}
-    if ids:
+    # an expert's aim holds while the object is as moved as when the expert aimed (view.py)
+    aims = {(state.ids[i], bool(state.moved[i])) for i in movables}
+    if aims:
         for (cell, rotation, horizon), aimed in scene.aims.items():
-            if horizon in HORIZONS and ids.intersection(i for i, _ in aimed):
+            if horizon in HORIZONS and aims.intersection(aimed):
                 goal[cell, rotation, HORIZONS.index(horizon)] = True
     return goal
 
@@ -84,23 +113,70 @@ def shortest_path(state: State, class_ids: set[int]) -> list[int] | None:
     there), or None when no reachable pose has an instance of ``class_ids`` in reach."""
     if state.held >= 0 and int(state.classes[state.held]) in class_ids:
         return []
-    goal = goal_poses(state, class_ids)
+    found = _search(state, goal_poses(state, class_ids))
+    return None if found is None else found[0]
+
+
+def path_to_instances(state: State, objects: list[int]) -> tuple[list[int], int] | None:
+    """The shortest path to a pose from which one of ``objects`` can be acted on, and which
+    one (the first in ``objects`` order where several can); None when none can be reached."""
+    if not objects:
+        return None
+    masks = [instance_poses(state, index) for index in objects]
+    found = _search(state, np.logical_or.reduce(masks))
+    if found is None:
+        return None
+    actions, (cell, rotation, h) = found
+    chosen = next(index for index, mask in zip(objects, masks, strict=True)
+                  if mask[cell, rotation, h])  # fmt: skip
+    return actions, chosen
+
+
+def path_to_pose(state: State, location: tuple[int, int, int, int]) -> list[int] | None:
+    """The shortest path to the pose ``location`` (grid x, grid z, rotation, horizon degrees);
+    None when that pose is not reachable."""
+    gx, gz, rotation, horizon = location
+    cell = location_cell(state.scene, gx, gz)
+    if horizon not in HORIZONS:
+        return None
+    goal = np.zeros((state.scene.num_cells, 4, len(HORIZONS)), dtype=bool)
+    goal[cell, rotation % 4, HORIZONS.index(horizon)] = True
+    found = _search(state, goal)
+    return None if found is None else found[0]
+
+
+Pose = tuple[int, int, int]
+
+
+def location_cell(scene: Scene, gx: int, gz: int) -> int:
+    """The cell of a plan location (grid x, z); where the rebuilt floor lacks that cell (a few
+    FloorPlan418 and 321 poses), the nearest cell."""
+    cell = scene.cell_of(gx, gz)
+    if cell >= 0:
+        return cell
+    offsets = np.abs(scene.cells - np.array([gx, gz])).sum(axis=1)
+    return int(offsets.argmin())
+
+
+def _search(state: State, goal: np.ndarray) -> tuple[list[int], Pose] | None:
+    """Breadth-first search from the agent's pose to the nearest pose where ``goal`` holds:
+    the actions and that pose (cell, rotation, horizon index)."""
     if not goal.any():
         return None
     neighbors = state.scene.neighbors
     start = (state.cell, state.rotation, HORIZONS.index(state.horizon))
-    previous: dict[tuple[int, int, int], tuple[tuple[int, int, int], int] | None] = {start: None}
+    previous: dict[Pose, tuple[Pose, int] | None] = {start: None}
     queue = deque([start])
     last_h = len(HORIZONS) - 1
     while queue:
         pose = queue.popleft()
         cell, rotation, h = pose
         if goal[cell, rotation, h]:
-            actions = []
+            actions, end = [], pose
             while previous[pose] is not None:
                 pose, action = previous[pose]  # type: ignore[misc]
                 actions.append(action)
-            return actions[::-1]
+            return actions[::-1], end
         moves = [
             ((cell, (rotation - 1) % 4, h), ROTATE_LEFT),
             ((cell, (rotation + 1) % 4, h), ROTATE_RIGHT),

@@ -3,8 +3,11 @@
 The expert's low actions are mapped to the project's action ids and their object class
 (``expert_actions``: for PutObject the receptacle's class), exactly what a model outputs, and
 executed from the trial's initial state. A replay records which actions failed, whether the
-goal holds at the end, and whether each subgoal's check holds after its last action (armed at
-its first). ``replay_split`` does this for a whole split and aggregates the rates.
+goal holds at the end, and for each subgoal whether ALFRED's check of it
+(:mod:`slhsp.envs.alfred.subgoals`), armed at its first action as subtask evaluation arms it,
+held by its last; and whether the whole plan was completed in order as ALFRED's task tracks it
+(``plan_completed``: one subgoal missed stops the index there).
+``replay_split`` does this for a whole split and aggregates the rates.
 """
 
 from __future__ import annotations
@@ -19,11 +22,12 @@ import numpy as np
 
 from slhsp.envs.alfred.actions import ACTION_ID, execute
 from slhsp.envs.alfred.batch import Skipped, map_trials, split_refs
-from slhsp.envs.alfred.goals import SubgoalCheck, goal_satisfied
+from slhsp.envs.alfred.goals import goal_satisfied
 from slhsp.envs.alfred.objects import CLASS_ID, object_class
 from slhsp.envs.alfred.paths import resolve_root
 from slhsp.envs.alfred.scene import Scene
 from slhsp.envs.alfred.state import initial_state
+from slhsp.envs.alfred.subgoals import SubgoalProgress
 from slhsp.envs.alfred.trial import Trial
 
 
@@ -50,6 +54,7 @@ class TrialReplay:
     failed_steps: list[tuple[int, str, str]]  # (step, action, reason)
     goal: bool
     subgoals: list[tuple[str, bool]]  # (kind, check held after the subgoal's last action)
+    plan_completed: bool = False  # every subgoal completed in order (ALFRED's index)
     instance_matches: int = 0
     instance_total: int = 0
     observations: np.ndarray | None = field(default=None, repr=False)
@@ -82,11 +87,12 @@ def replay_trial(scene: Scene, trial: Trial, record: bool = False) -> TrialRepla
     observations = []
     failed: list[tuple[int, str, str]] = []
     subgoals: list[tuple[str, bool]] = []
-    check: SubgoalCheck | None = None
+    whole = SubgoalProgress(state, trial.subgoals)
+    check: SubgoalProgress | None = None
     matches = total = 0
     for t, low in enumerate(trial.low_actions):
         if t in starts:
-            check = SubgoalCheck.arm(state, [trial.subgoals[starts[t]]])
+            check = SubgoalProgress(state, trial.subgoals, starts[t], starts[t])
         if record:
             observation = state.view().observation.copy()
             observation[0, FEATURES - 1] = state.last_failed
@@ -99,8 +105,11 @@ def replay_trial(scene: Scene, trial: Trial, record: bool = False) -> TrialRepla
         elif target is not None:
             total += 1
             matches += state.last_target == state.index_of.get(target, -2)
+        whole.update(state, int(actions[t]))
+        if check is not None:
+            check.update(state, int(actions[t]))
         if t in ends and check is not None:
-            subgoals.append((trial.subgoals[ends[t]].kind, check.done(state)))
+            subgoals.append((trial.subgoals[ends[t]].kind, check.done))
     return TrialReplay(
         trial=trial.ref.key,
         task_type=trial.task_type,
@@ -109,6 +118,7 @@ def replay_trial(scene: Scene, trial: Trial, record: bool = False) -> TrialRepla
         failed_steps=failed,
         goal=goal_satisfied(state, trial.task_type, trial.pddl),
         subgoals=subgoals,
+        plan_completed=whole.done,
         instance_matches=matches,
         instance_total=total,
         observations=np.stack(observations) if record else None,
@@ -158,6 +168,7 @@ class ReplayReport:
             },
             "subgoal_success": {k: _rate(passed[k], n) for k, n in sorted(kinds.items())},
             "subgoal_success_all": _rate(sum(passed.values()), sum(kinds.values())),
+            "plan_completed": _rate(sum(r.plan_completed for r in replays), trials),
             "instance_agreement": _rate(
                 sum(r.instance_matches for r in replays), sum(r.instance_total for r in replays)
             ),

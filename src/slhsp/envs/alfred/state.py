@@ -41,7 +41,7 @@ from slhsp.envs.alfred.objects import (
     TOGGLEABLE,
     object_class,
 )
-from slhsp.envs.alfred.scene import MATCH_TOLERANCE, Scene
+from slhsp.envs.alfred.scene import MATCH_TOLERANCE, Scene, expert_poses
 from slhsp.envs.alfred.trial import Trial, parse_object_position
 
 if TYPE_CHECKING:
@@ -79,6 +79,12 @@ class State:
     last_failed: bool = False
     last_target: int = -1
     """The object the last successful interaction acted on (-1 after navigation)."""
+    preferred: int = -1
+    """The object a navigator chose for the next interaction: tried first when in reach."""
+    trial_aims: dict[tuple[int, int, int], tuple[tuple[str, bool], ...]] = field(
+        default_factory=dict
+    )
+    """Like ``Scene.aims``, from this trial's expert only; tried before the scene's aims."""
     version: int = 0
     """Bumped by every change that can alter what the agent sees (not by its own motion)."""
     _masks_version: int = field(default=-1, repr=False)
@@ -135,6 +141,8 @@ class State:
             horizon=self.horizon,
             held=self.held,
             last_failed=self.last_failed,
+            preferred=self.preferred,
+            trial_aims=self.trial_aims,
             version=self.version,
             _shared_views=views if views_valid else None,
             _shared_version=self.version,
@@ -300,9 +308,31 @@ def initial_state(scene: Scene, trial: Trial) -> State:
         cell=cell,
         rotation=rotation_index(init.rotation),
         horizon=min(max(horizon, HORIZON_MIN), HORIZON_MAX),
+        trial_aims=_trial_aims(scene, trial),
     )
     state.masks()
     return state
+
+
+def _trial_aims(
+    scene: Scene, trial: Trial
+) -> dict[tuple[int, int, int], tuple[tuple[str, bool], ...]]:
+    """(cell, rotation, horizon) -> the objects this trial's expert acted on from that pose
+    (with whether each had been picked up before), in the expert's order."""
+    aims: dict[tuple[int, int, int], list[tuple[str, bool]]] = {}
+    picked: set[str] = set()
+    for action, (gx, gz, rotation, horizon) in zip(trial.low_actions, expert_poses(trial),
+                                                   strict=False):  # fmt: skip
+        target = action.target_id
+        cell = scene.cell_of(gx, gz)
+        if target is None or cell < 0:
+            continue
+        aimed = aims.setdefault((cell, rotation, horizon), [])
+        if (target, target in picked) not in aimed:
+            aimed.append((target, target in picked))
+        if action.action == "PickupObject":
+            picked.add(target)
+    return {pose: tuple(ids) for pose, ids in aims.items()}
 
 
 def _referenced_movable_ids(trial: Trial) -> list[str]:

@@ -14,7 +14,7 @@ Reach (what an interaction can act on); with it 99.99 % of the expert's train ac
   <= 35 (so looking up or down matters); from a pose at which an expert of this floor plan
   acted on this very object (``Scene.aims``; the aim holds while the object has been moved as
   much as when the expert aimed: not yet, or already picked up once), within 2 m, 60 and 45
-  degrees;
+  degrees; the aims of the trial's own expert come first, then those of the floor plan's;
 - static: within 2.0 m and |horizontal angle| <= 80 (static positions are pivots that can lie
   far from the visible surface, so no vertical limit), or from a pose at which an expert of
   this floor plan interacted with it (``Scene.interaction_poses``).
@@ -147,12 +147,13 @@ def compute_view(state: State) -> View:
     near = m_distance <= MOVABLE_REACH
     m_reach = near & (m_abs_angle <= MOVABLE_REACH_ANGLE) & (m_pitch <= MOVABLE_REACH_PITCH)
     aimed_objects: list[int] = []
-    aimed_ids = scene.aims.get((cell, rotation, horizon))
+    pose = (cell, rotation, horizon)
+    aimed_ids = state.trial_aims.get(pose, ()) + scene.aims.get(pose, ())
     if aimed_ids:
         # an aim holds while the object is as moved (or not) as when the expert aimed at it
         for object_id, was_moved in aimed_ids:
             index = state.index_of.get(object_id, -1)
-            if index >= 0 and state.moved[index] == was_moved:
+            if index >= 0 and state.moved[index] == was_moved and index not in aimed_objects:
                 aimed_objects.append(index)
         aimed_mask = np.zeros(state.num_objects, dtype=bool)
         aimed_mask[aimed_objects] = True
