@@ -113,6 +113,9 @@ class AgentState:
     subtask_steps: np.ndarray  # [B] steps taken under the current instruction
     end_probability: np.ndarray  # [B] separator output after the last action
     subtask_ended: np.ndarray  # [B] bool: the last action ended a subtask
+    subtask_causes: list[str] = field(default_factory=list)
+    """Why the policy last ended each episode's subtask (``subtask_done`` for the separator or
+    the caller, ``max_subtask_steps``); read and cleared by the evaluation's records."""
     # ---- internals: one row per running episode ----
     rows: list[int] = field(default_factory=list)
     needs_instruction: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
@@ -127,6 +130,12 @@ class AgentState:
     def running(self) -> list[int]:
         """Indices of the episodes still running."""
         return [i for i in range(len(self.goals)) if not self.done[i]]
+
+    def note_subtask_end(self, i: int, cause: str) -> None:
+        """Record why episode i's current subtask ended."""
+        if len(self.subtask_causes) < len(self.goals):
+            self.subtask_causes.extend([""] * (len(self.goals) - len(self.subtask_causes)))
+        self.subtask_causes[i] = cause
 
 
 class HierarchicalAgent:
@@ -175,8 +184,11 @@ class HierarchicalAgent:
         goals: Sequence[str],
         instructions: Sequence[str] | None = None,
         prefixes: Sequence[Prefix | None] | None = None,
+        episode_ids: Sequence[str] | None = None,
     ) -> AgentState:
-        """Begin B episodes: the full agent, or with ``instructions`` the low-level policy."""
+        """Begin B episodes: the full agent, or with ``instructions`` the low-level policy
+        (``episode_ids`` are not needed: a learned agent knows only the goal)."""
+        del episode_ids
         count = len(goals)
         for name, given in (("instructions", instructions), ("prefixes", prefixes)):
             if given is not None and len(given) != count:
@@ -447,6 +459,17 @@ class HierarchicalAgent:
             if not state.done[i]:
                 self._end(state, i, SUBTASK_DONE)
 
+    def set_plans(self, state: AgentState, plans: Sequence[Sequence[str]]) -> None:
+        """Follow ``plans`` (one list of instruction texts per episode) instead of the
+        describer's; each plan ends after its last text (the plan oracle)."""
+        if self._plans_itself:
+            raise ValueError(f"{type(self).__name__} reads no plan: no plan oracle for it")
+        if len(plans) != len(state.goals):
+            raise ValueError(f"{len(plans)} plans for {len(state.goals)} episodes")
+        state.planned = [
+            [*done, *plan, None] for done, plan in zip(state.plans, plans, strict=True)
+        ]
+
     def force_instruction(self, state: AgentState, episode: int, text: str) -> None:
         """Make episode ``episode`` follow ``text`` from its next step, as a new subtask.
 
@@ -486,6 +509,7 @@ class HierarchicalAgent:
 
     def _end(self, state: AgentState, i: int, reason: str) -> None:
         state.subtask_ended[i] = True
+        state.note_subtask_end(i, reason)
         if state.low_level:
             self._finish(state, i, reason)
         else:

@@ -28,8 +28,19 @@ def evaluate(
     offline: bool = typer.Option(False, "--offline", help="teacher-forced v_exact"),
     online: bool = typer.Option(False, "--online", help="online tasks: v_task and PLW"),
     subtasks: bool = typer.Option(False, "--subtasks", help="online subtasks: v_subtask"),
-    nav: bool = typer.Option(
-        False, "--nav", help="+nav: a navigator executes navigation instructions (online parts)"
+    nav: str | None = typer.Option(
+        None,
+        "--nav",
+        help="+nav with this navigator (online parts): pose (to the expert plan's target pose "
+        "of the named GotoLocation, the paper's rule-based navigator with ground truth) or "
+        "scene (reads only the scene and the planned instructions)",
+    ),
+    oracle: list[str] = typer.Option(
+        [],
+        "--oracle",
+        help="replace a learned part of the agent in whole tasks (repeatable): plan "
+        "(ground-truth plan texts), boundaries (a subtask ends when its ALFRED check holds), "
+        "manipulation (the expert's actions inside non-navigation subtasks)",
     ),
     workers: int = typer.Option(
         0, "--workers", help="worker processes for the online parts (0: one per core)"
@@ -57,10 +68,11 @@ def evaluate(
     """Evaluate a run: offline v_exact, online tasks (v_task, PLW) and subtasks (v_subtask).
 
     With none of --offline, --online, --subtasks all three run (with --nav: the two online
-    ones, which the navigator changes). Writes RUN/eval/<split>[-nav][-TAG].json (every
-    figure, counts, timing, the command and seeds), .jsonl (one line per outcome) and .md (the
-    table printed here). Existing results are recomputed unless --reuse finds them computed
-    from the same weights, data and settings.
+    ones, which the navigator changes; with --oracle: the tasks). Writes
+    RUN/eval/<split>[-nav-NAV][-oracle-O][-TAG].json (every metric, counts, timing, the
+    command and seeds), .jsonl (one line per outcome, with one record per instruction of each
+    task) and .md (the table printed here). Existing results are recomputed unless --reuse
+    finds them computed from the same weights, data and settings.
     """
     from slhsp.config import ConfigError
     from slhsp.data.store import EpisodeStoreError
@@ -83,10 +95,11 @@ def evaluate(
         workers = len(os.sched_getaffinity(0))
     options = EvaluationOptions(
         split=split,
-        offline=offline if chosen else not nav,
+        offline=offline if chosen else not (nav or oracle),
         tasks=online if chosen else True,
-        subtasks=subtasks if chosen else True,
-        nav=nav,
+        subtasks=subtasks if chosen else not oracle,
+        nav=nav or "",
+        oracles=tuple(oracle),
         workers=workers,
         limit=limit,
         store=store,
@@ -100,7 +113,9 @@ def evaluate(
     )
     words = ["slhsp", "evaluate", "--run", str(run), "--split", split]
     words += [f"--{name}" for name, on in (("offline", offline), ("online", online),
-              ("subtasks", subtasks), ("nav", nav), ("reuse", reuse)) if on]  # fmt: skip
+              ("subtasks", subtasks), ("reuse", reuse)) if on]  # fmt: skip
+    words += ["--nav", nav] if nav else []
+    words += [word for name in oracle for word in ("--oracle", name)]
     words += ["--workers", str(workers), "--batch-size", str(batch_size)]
     for flag, value in (("--limit", limit), ("--store", store), ("--alfred-root", alfred_root),
                         ("--tag", tag or None)):  # fmt: skip

@@ -16,6 +16,7 @@ def register(app: typer.Typer) -> None:
     """Add the `sim` command group to ``app``."""
     sim_app = typer.Typer(help="Symbolic ALFRED simulator.", no_args_is_help=True)
     sim_app.command("replay")(replay)
+    sim_app.command("ceiling")(ceiling)
     sim_app.command("bench")(bench)
     sim_app.command("render")(render)
     sim_app.command("fuzz")(fuzz)
@@ -61,6 +62,42 @@ def replay(
         typer.echo(f"  {trial}: {reason}")
     for skipped in report.skipped:
         typer.echo(f"  skipped {skipped.trial}: {skipped.error}")
+
+
+def ceiling(
+    split: str = typer.Option("valid_unseen", help="train, valid_seen or valid_unseen"),
+    nav: str = typer.Option(
+        "pose", "--nav", help="navigator: expert (its own actions), pose or scene"
+    ),
+    alfred_root: Path | None = typer.Option(None, "--alfred-root", help=ROOT_HELP),
+    workers: int = typer.Option(1, help="worker processes"),
+    limit: int | None = typer.Option(None, help="only the first N trials"),
+    out: Path | None = typer.Option(None, "--out", help="also write every outcome here (JSONL)"),
+    as_json: bool = typer.Option(False, "--json", help="print one JSON line"),
+) -> None:
+    """Goal success with ground-truth plans, the expert's manipulation and a navigator.
+
+    Every task (annotation) of the split runs with its plan texts, the expert's own actions in
+    every non-navigation subtask and the navigator for every "Go to the X": the most any
+    learned agent can reach with this navigator. Prints goal success, GC, PLW, and where the
+    failures stopped (the first failed subgoal per kind and task type).
+    """
+    from dataclasses import asdict
+
+    from slhsp.evaluation.ceiling import ceiling as run_ceiling
+    from slhsp.evaluation.report import write_jsonl
+
+    with user_errors(ValueError, OSError):
+        summary, outcomes = run_ceiling(
+            split, nav, alfred_root, workers=workers, limit=limit, progress=not as_json
+        )
+        if out is not None:
+            write_jsonl(out, [asdict(o) for o in outcomes])
+    if as_json:
+        typer.echo(json.dumps(summary))
+        return
+    for key, value in summary.items():
+        typer.echo(f"{key:>28}: {value}")
 
 
 def bench(

@@ -123,10 +123,38 @@ class Environment(ABC):
             observation = result.observation
         return observation
 
-    def navigate(self, target: str) -> list[tuple[int, int]] | None:
-        """Expert actions that bring the agent in reach of ``target`` (None: no navigator)."""
-        del target
+    def navigate(self, target: str, following: str | None = None) -> list[tuple[int, int]] | None:
+        """Actions of a rule-based navigator for the navigation instruction ``target``
+        (``following``: the planned instruction after it); None: no navigator, or not a
+        navigation instruction."""
+        del target, following
         return None
+
+    def is_navigation(self, text: str) -> bool:
+        """Whether ``text`` is a navigation instruction (one a navigator can execute)."""
+        del text
+        return False
+
+    def goal_conditions(self) -> tuple[int, int]:
+        """(goal conditions met, goal conditions) now; by default the goal is the one
+        condition."""
+        return int(self.goal_reached()), 1
+
+    def subgoals_completed(self) -> int | None:
+        """How many subgoals of the episode's expert plan a whole-task run has completed, in
+        order (ALFRED's subgoal index); None when the environment does not track them."""
+        return None
+
+    def subtask_subgoals(self, episode: Episode) -> list[tuple[int, int]] | None:
+        """(first, last) expert-plan subgoal index of each subtask of ``episode`` (None when
+        the environment does not track subgoals)."""
+        del episode
+        return None
+
+    def subgoal_kind(self, index: int) -> str:
+        """The kind of the expert plan's subgoal ``index`` ("" when unknown or past the end)."""
+        del index
+        return ""
 
     @property
     def steps_taken(self) -> int:

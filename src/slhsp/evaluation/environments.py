@@ -1,7 +1,8 @@
 """The environments online evaluation steps, built by name (picklable, for worker processes).
 
-``EnvironmentSpec("alfred", alfred_root).make(n)`` gives n symbolic ALFRED environments that
-share one scene library (scenes and initial states are built once per process);
+``EnvironmentSpec("alfred", alfred_root, navigator).make(n)`` gives n symbolic ALFRED
+environments that share one scene library (scenes and initial states are built once per
+process) and navigate with ``navigator`` (``pose``, ``scene`` or ``expert``);
 ``"babyai"`` gives BabyAI environments; ``"synthetic"`` the synthetic test environment.
 """
 
@@ -12,6 +13,8 @@ from dataclasses import dataclass
 from slhsp.envs.base import Environment
 
 ENVIRONMENTS = ("alfred", "babyai", "synthetic")
+NAVIGATORS = ("pose", "scene", "expert")
+"""The "+nav" navigators (ALFRED's; the others have none): see :mod:`slhsp.envs.alfred.env`."""
 
 
 @dataclass(frozen=True)
@@ -20,11 +23,16 @@ class EnvironmentSpec:
 
     name: str
     alfred_root: str | None = None
+    navigator: str = "pose"
 
     def __post_init__(self) -> None:
         if self.name not in ENVIRONMENTS:
             raise ValueError(
                 f"no online environment {self.name!r}; known: {', '.join(ENVIRONMENTS)}"
+            )
+        if self.navigator not in NAVIGATORS:
+            raise ValueError(
+                f"unknown navigator {self.navigator!r}; known: {', '.join(NAVIGATORS)}"
             )
 
     def make(self, count: int) -> list[Environment]:
@@ -32,7 +40,8 @@ class EnvironmentSpec:
         if self.name == "alfred":
             from slhsp.envs.alfred import AlfredEnv, SceneLibrary
 
-            return list(AlfredEnv.many(count, SceneLibrary(self.alfred_root)))
+            library = SceneLibrary(self.alfred_root)
+            return list(AlfredEnv.many(count, library, navigator=self.navigator))
         if self.name == "babyai":
             from slhsp.envs.babyai import BabyAIEnv
 

@@ -6,10 +6,14 @@
   mean over kinds (Table 3's "Avg.").
 - ``v_exact`` (Eq. 12): the fraction of expert actions that the policy predicts exactly under
   teacher forcing; an interaction counts only when its object class matches too.
-- Path-length-weighted success as ALFRED defines it: a success scores ``w* / max(w*, w_hat)``
-  (expert length over the longer of expert and agent lengths), a failure 0. The paper's Eq. 13
-  writes the ratio the other way round (``w_hat / max(w*, w_hat)``), which would reward long
-  paths rather than discount them; we follow ALFRED's definition.
+- Path-length-weighted success as ALFRED defines it (``models/eval/eval_task.py``): a success
+  scores ``w* / max(w*, w_hat)`` (expert length over the longer of expert and agent lengths), a
+  failure 0, and the scores are averaged with weights ``w*`` (``v_task_plw``;
+  ``v_task_spl`` is the plain mean). The paper's Eq. 13 writes the ratio the other way round
+  (``w_hat / max(w*, w_hat)``), which would reward long paths rather than discount them; we
+  follow ALFRED's definition.
+- Goal-condition success (ALFRED's GC): goal conditions met over all goal conditions, summed
+  over episodes (``gc``), and its path-length-weighted version (``gc_plw``).
 """
 
 from __future__ import annotations
@@ -32,6 +36,13 @@ class TaskOutcome:
     task_type: str = ""
     instructions: tuple[str, ...] = ()  # the plan the agent followed (its instructions)
     navigator_steps: int = 0  # steps taken by the navigator (+nav), included in ``steps``
+    goal_conditions: tuple[int, int] = (0, 1)  # (met, total) at the end (ALFRED's GC)
+    subgoals_completed: int | None = None  # expert-plan subgoals completed in order
+    subgoals: int | None = None  # subgoals of the expert plan
+    verdict: str = ""  # success, subtask_failed, plan_ended (supervision.Verdict)
+    failed_subgoal: str = ""  # the subgoal kind the first failed instruction waited for
+    failed_instruction: int = -1  # that instruction's position
+    records: tuple[dict, ...] = ()  # one per instruction (supervision.InstructionRecord)
 
 
 @dataclass(frozen=True)
@@ -66,17 +77,50 @@ def path_length_weight(expert_steps: int, agent_steps: int) -> float:
 
 
 def task_metrics(outcomes: Sequence[TaskOutcome]) -> dict[str, float]:
-    """``v_task`` and its path-length-weighted version (both in %), with the episode count."""
+    """``v_task``, GC and their path-length-weighted versions (all in %), with counts."""
     if not outcomes:
         return {"episodes": 0}
     successes = [o for o in outcomes if o.success]
-    weighted = sum(path_length_weight(o.expert_steps, o.steps) for o in successes)
+    weights = sum(o.expert_steps for o in outcomes)
+    efficiency = [path_length_weight(o.expert_steps, o.steps) for o in outcomes]
+    met = sum(o.goal_conditions[0] for o in outcomes)
+    total = sum(o.goal_conditions[1] for o in outcomes)
+    plw = sum(o.expert_steps * e for o, e in zip(outcomes, efficiency, strict=True) if o.success)
+    gc_plw = sum(
+        o.expert_steps * e * o.goal_conditions[0] / o.goal_conditions[1]
+        for o, e in zip(outcomes, efficiency, strict=True)
+    )
     return {
         "episodes": len(outcomes),
         "successes": len(successes),
         "v_task": 100.0 * len(successes) / len(outcomes),
-        "v_task_plw": 100.0 * weighted / len(outcomes),
+        "v_task_plw": 100.0 * plw / weights,
+        "v_task_spl": 100.0 * sum(e for o, e in zip(outcomes, efficiency, strict=True)
+                                  if o.success) / len(outcomes),
+        "gc": 100.0 * met / total if total else 0.0,
+        "gc_plw": 100.0 * gc_plw / weights,
         "mean_steps": sum(o.steps for o in outcomes) / len(outcomes),
+    }  # fmt: skip
+
+
+def failure_summary(outcomes: Sequence[TaskOutcome]) -> dict[str, dict]:
+    """How the episodes ended: verdict counts, and the kind of the expert subgoal at which each
+    failed episode's first failed instruction stopped, overall and per task type."""
+    verdicts: dict[str, int] = defaultdict(int)
+    first: dict[str, int] = defaultdict(int)
+    by_type: dict[str, dict[str, int]] = defaultdict(lambda: defaultdict(int))
+    for outcome in outcomes:
+        verdicts[outcome.verdict or "unknown"] += 1
+        if outcome.success or not outcome.failed_subgoal:
+            continue
+        first[outcome.failed_subgoal] += 1
+        by_type[outcome.task_type or "all"][outcome.failed_subgoal] += 1
+    return {
+        "verdicts": dict(sorted(verdicts.items())),
+        "first_failed_subgoal": dict(sorted(first.items())),
+        "first_failed_subgoal_by_type": {
+            t: dict(sorted(k.items())) for t, k in sorted(by_type.items())
+        },
     }
 
 

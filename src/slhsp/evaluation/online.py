@@ -10,7 +10,11 @@ limit), when the agent ends it (its end of plan counts as Stop), or at the envir
 ``max_steps`` / ``max_failures``. End reasons: ``env_done``, ``max_steps``, ``max_failures``,
 or ``policy:<the policy's reason>`` (``policy:end_of_plan``, ...). Success is
 ``env.goal_reached()`` at that moment: an ALFRED episode is *not* ended early because the goal
-holds. The path length is every action taken (failed ones too).
+holds. The path length is every action taken (failed ones too). Each outcome also holds the
+goal conditions met (ALFRED's GC), the expert plan's subgoals completed in order, one record
+per instruction (who executed it, its steps, why it ended, the subgoal index before and
+after) and a verdict that tells a failed subtask from a plan that ended early
+(:mod:`slhsp.evaluation.supervision`).
 
 Subtasks (Eq. 11, as ALFRED's subgoal evaluation). For subtask j of an episode the environment
 replays the expert's steps before it (``env.replay``), arms the subtask's check
@@ -20,8 +24,9 @@ a step (end reason ``condition_met``; it then ends at once); it fails when the p
 first (``policy:<reason>``), after ``max_subtask_steps`` steps of its own (the navigator's do not
 count), or at the environment's limits.
 
-With ``navigate=True`` (+nav) a rule-based navigator executes navigation instructions
-(:mod:`slhsp.evaluation.navigation`).
+With ``navigate=True`` (+nav) a rule-based navigator executes navigation instructions, and
+``oracles`` replace learned parts of the agent by ground truth in whole tasks
+(:mod:`slhsp.evaluation.supervision`).
 """
 
 from __future__ import annotations
@@ -36,7 +41,7 @@ from slhsp.agent import Prefix
 from slhsp.data.episode import Episode
 from slhsp.envs.base import Environment, StepResult
 from slhsp.evaluation.metrics import SubtaskOutcome, TaskOutcome
-from slhsp.evaluation.navigation import Navigator
+from slhsp.evaluation.supervision import Oracles, Supervisor, record_rows
 
 MAX_STEPS = "max_steps"
 MAX_FAILURES = "max_failures"
@@ -83,31 +88,46 @@ def run_tasks(
     episodes: Sequence[Episode],
     navigate: bool = False,
     on_done: OnDone | None = None,
+    oracles: Oracles | None = None,
 ) -> list[TaskOutcome]:
     """The full policy on the tasks of ``episodes`` in one lockstep batch (one env each)."""
     envs = _enough(envs, len(episodes), "episodes")
     observations: list[Any] = [env.reset(e) for env, e in zip(envs, episodes, strict=True)]
-    state = policy.start([e.goal for e in episodes])
-    navigator = Navigator(len(episodes)) if navigate else None
+    state = policy.start([e.goal for e in episodes], episode_ids=[e.episode_id for e in episodes])
+    supervisor = Supervisor(policy, state, envs, episodes, navigate, oracles)
 
     def end_after_step(i: int, result: StepResult) -> str:
         return environment_end(envs[i], result)
 
-    ends = _lockstep(policy, state, envs, observations, navigator, end_after_step, on_done)
-    return [
-        TaskOutcome(
-            episode_id=e.episode_id,
-            success=bool(env.goal_reached()),
-            steps=env.steps_taken,
-            expert_steps=len(e),
-            failures=env.failures,
-            end_reason=ends[i],
-            task_type=task_type(e),
-            instructions=tuple(state.plans[i]),
-            navigator_steps=int(navigator.steps[i]) if navigator is not None else 0,
+    ends = _lockstep(policy, state, envs, observations, supervisor, end_after_step, on_done)
+    outcomes = []
+    for i, (env, e) in enumerate(zip(envs, episodes, strict=True)):
+        success = bool(env.goal_reached())
+        records = supervisor.records(i, ends[i])
+        verdict = supervisor.verdict(i, success, ends[i])
+        met, total = env.goal_conditions()
+        spans = env.subtask_subgoals(e)
+        outcomes.append(
+            TaskOutcome(
+                episode_id=e.episode_id,
+                success=success,
+                steps=env.steps_taken,
+                expert_steps=len(e),
+                failures=env.failures,
+                end_reason=ends[i],
+                task_type=task_type(e),
+                instructions=tuple(state.plans[i]),
+                navigator_steps=sum(r.forced_steps for r in records if r.executor == "navigator"),
+                goal_conditions=(int(met), int(total)),
+                subgoals_completed=env.subgoals_completed(),
+                subgoals=spans[-1][1] + 1 if spans else None,
+                verdict=verdict.kind,
+                failed_subgoal=verdict.failed_subgoal,
+                failed_instruction=verdict.failed_instruction,
+                records=tuple(record_rows(records)),
+            )
         )
-        for i, (env, e) in enumerate(zip(envs, episodes, strict=True))
-    ]
+    return outcomes
 
 
 def run_subtasks(
@@ -134,19 +154,22 @@ def run_subtasks(
         [job.episode.goal for job in jobs],
         instructions=[s.plan_text or "" for s in subtasks],
         prefixes=prefixes,
+        episode_ids=[job.episode.episode_id for job in jobs],
     )
-    navigator = Navigator(len(jobs)) if navigate else None
-    forced = navigator.steps if navigator is not None else np.zeros(len(jobs), dtype=np.int64)
+    supervisor = Supervisor(policy, state, envs, [job.episode for job in jobs], navigate)
+
+    def forced(i: int) -> int:
+        return sum(r.forced_steps for r in supervisor.tracks[i].records)
 
     def end_after_step(i: int, result: StepResult) -> str:
         env = envs[i]
         if env.subtask_done():
             return CONDITION_MET
-        if env.steps_taken - first_steps[i] - forced[i] >= max_subtask_steps:
+        if env.steps_taken - first_steps[i] - forced(i) >= max_subtask_steps:
             return MAX_SUBTASK_STEPS
         return environment_end(env, result)
 
-    ends = _lockstep(policy, state, envs, observations, navigator, end_after_step, on_done)
+    ends = _lockstep(policy, state, envs, observations, supervisor, end_after_step, on_done)
     return [
         SubtaskOutcome(
             episode_id=job.episode.episode_id,
@@ -157,7 +180,7 @@ def run_subtasks(
             expert_steps=subtask.length,
             failures=env.failures - first_failures[i],
             end_reason=ends[i],
-            navigator_steps=int(forced[i]),
+            navigator_steps=forced(i),
         )
         for i, (env, job, subtask) in enumerate(zip(envs, jobs, subtasks, strict=True))
     ]
@@ -174,7 +197,7 @@ def _lockstep(
     state: Any,
     envs: Sequence[Environment],
     observations: list[Any],
-    navigator: Navigator | None,
+    supervisor: Supervisor,
     end_after_step: Callable[[int, StepResult], str],
     on_done: OnDone | None,
 ) -> list[str]:
@@ -182,11 +205,9 @@ def _lockstep(
     ends = [""] * len(envs)
     reported = np.zeros(len(envs), dtype=bool)
     while state.running:
-        if navigator is None:
-            actions, arguments = policy.act(state, observations)
-        else:
-            forced, forced_arguments = navigator.forced(policy, state, envs)
-            actions, arguments = policy.act(state, observations, forced, forced_arguments)
+        forced, forced_arguments = supervisor.forced()
+        actions, arguments = policy.act(state, observations, forced, forced_arguments)
+        supervisor.acted(actions, forced)
         stopped = []
         for i in np.flatnonzero(actions >= 0):  # the last action of an ending episode too
             result = envs[i].step(int(actions[i]), int(arguments[i]))
@@ -198,6 +219,7 @@ def _lockstep(
                     stopped.append(int(i))
         if stopped:
             policy.stop(state, stopped)
+        supervisor.stepped()
         _report(state, reported, ends, on_done)
     return ends
 

@@ -33,6 +33,7 @@ from slhsp.data.episode import Episode
 from slhsp.envs.base import Environment
 from slhsp.evaluation.metrics import SubtaskOutcome, TaskOutcome
 from slhsp.evaluation.online import OnDone, run_subtasks, run_tasks, subtask_jobs
+from slhsp.evaluation.supervision import Oracles
 
 Kind = Literal["tasks", "subtasks"]
 Outcome = TaskOutcome | SubtaskOutcome
@@ -78,19 +79,23 @@ class RunPolicy:
 
 @dataclass(frozen=True)
 class OnlineJob:
-    """What each chunk runs: tasks or subtasks, with or without the navigator."""
+    """What each chunk runs: tasks or subtasks, with or without the navigator and oracles."""
 
     kind: Kind
     navigate: bool = False
     batch_size: int = 64
     max_subtask_steps: int | None = None  # None: the policy's config, else AgentConfig's
     seed: int = 0
+    oracles: tuple[str, ...] = ()  # supervision.ORACLES (whole tasks only)
 
     def __post_init__(self) -> None:
         if self.kind not in ("tasks", "subtasks"):
             raise ValueError(f"unknown online evaluation {self.kind!r}: tasks or subtasks")
         if self.batch_size < 1:
             raise ValueError(f"batch_size must be at least 1, got {self.batch_size}")
+        Oracles.parse(self.oracles)
+        if self.oracles and self.kind != "tasks":
+            raise ValueError("oracles apply to whole tasks only (not to subtask evaluation)")
 
 
 def work_items(kind: Kind, episodes: Sequence[Episode]) -> list[Any]:
@@ -112,7 +117,9 @@ def run_chunk(
     if isinstance(generator, torch.Generator):
         generator.manual_seed(job.seed * 1_000_003 + chunk)
     if job.kind == "tasks":
-        return list(run_tasks(policy, envs, part, job.navigate, on_done))
+        return list(
+            run_tasks(policy, envs, part, job.navigate, on_done, Oracles.parse(job.oracles))
+        )
     limit = job.max_subtask_steps or _policy_subtask_limit(policy)
     return list(run_subtasks(policy, envs, part, limit, job.navigate, on_done))
 
@@ -137,6 +144,8 @@ def run_online(
     chunks = -(-total // job.batch_size)
     unit = "episode" if job.kind == "tasks" else "subtask"
     label = f"{job.kind}{' +nav' if job.navigate else ''}"
+    if job.oracles:
+        label += f" oracle {Oracles.parse(job.oracles).label}"
     bar = tqdm(total=total, desc=label, unit=unit, disable=not progress, dynamic_ncols=True)
     with bar:
         if workers <= 1 or chunks <= 1:

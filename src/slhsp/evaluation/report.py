@@ -76,7 +76,11 @@ def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
 
 def markdown(report: Mapping[str, Any]) -> str:
     """The Markdown tables of an evaluation report (the sections it holds)."""
-    title = f"{report['run']} on {report['split']}" + (" (+nav)" if report.get("nav") else "")
+    title = f"{report['run']} on {report['split']}"
+    if report.get("nav"):
+        title += f" (+nav {report['nav']})"
+    if report.get("oracles"):
+        title += f" (oracles: {', '.join(report['oracles'])})"
     lines = [f"# Evaluation: {title}", ""]
     lines.append(
         f"method `{report.get('method', '?')}`, {report.get('episodes', '?')} episodes of "
@@ -116,26 +120,29 @@ def _offline_lines(section: Mapping[str, Any]) -> list[str]:
     ]
 
 
+_TASK_COLUMNS = ("episodes", "v_task", "v_task_plw", "gc", "gc_plw", "mean_steps")
+
+
 def _task_lines(section: Mapping[str, Any], nav: bool) -> list[str]:
-    overall = section["metrics"]
-    header = ["task type", "episodes", "v_task", "PLW", "mean steps"]
-    rows = [
-        ["all", _number(overall.get("episodes")), _number(overall.get("v_task")),
-         _number(overall.get("v_task_plw")), _number(overall.get("mean_steps"))]
-    ]  # fmt: skip
-    for name, figures in section.get("by_type", {}).items():
-        rows.append(
-            [name, _number(figures.get("episodes")), _number(figures.get("v_task")),
-             _number(figures.get("v_task_plw")), _number(figures.get("mean_steps"))]
-        )  # fmt: skip
+    header = ["task type", "episodes", "v_task", "PLW", "GC", "PLW GC", "mean steps"]
+    groups = {"all": section["metrics"], **section.get("by_type", {})}
+    rows = [[name] + [_number(figures.get(c)) for c in _TASK_COLUMNS]
+            for name, figures in groups.items()]  # fmt: skip
     reasons = ", ".join(f"{k} {v}" for k, v in section.get("end_reasons", {}).items())
+    failures = section.get("failures", {})
+    verdicts = ", ".join(f"{k} {v}" for k, v in failures.get("verdicts", {}).items())
+    first = ", ".join(f"{k} {v}" for k, v in failures.get("first_failed_subgoal", {}).items())
     lines = [
-        "## Tasks: v_task (%) and path-length-weighted success (PLW, %)",
+        "## Tasks: v_task, goal conditions (GC) and their path-length-weighted versions (%)",
         "",
         *_table(header, rows),
         "",
         f"ended: {reasons}",
     ]
+    if verdicts:
+        lines.append(f"verdicts: {verdicts}")
+    if first:
+        lines.append(f"first failed subgoal: {first}")
     if nav:
         lines.append(f"navigator steps: {section.get('navigator_share', 0.0):.1f} % of all steps")
     lines += [_timing(section), ""]

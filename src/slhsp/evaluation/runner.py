@@ -9,8 +9,11 @@ part needs, then computes the requested parts:
 - ``tasks``: ``v_task`` and PLW of the full agent, online, over worker processes;
 - ``subtasks``: ``v_subtask`` of the low-level policy after each expert prefix, online.
 
-``nav`` runs the online parts as "+nav" (a navigator executes navigation instructions) and
-names the files ``<split>-nav``. Results go to ``RUN/eval/<split>[-nav][-TAG].{json,jsonl,md}``
+``nav`` (a navigator's name: ``pose`` or ``scene``) runs the online parts as "+nav" (that
+navigator executes navigation instructions) and names the files ``<split>-nav-<name>``;
+``oracles`` replace learned parts of the agent in the task part
+(:mod:`slhsp.evaluation.supervision`) and add ``-oracle-<plan+boundaries+...>``. Results go
+to ``RUN/eval/<split>[-nav-N][-oracle-O][-TAG].{json,jsonl,md}``
 (:mod:`slhsp.evaluation.report`). Parts already in that file are kept when their fingerprint
 (run weights and config, store, limit, agent settings) still matches and dropped otherwise;
 requested parts are recomputed unless ``reuse`` is set and their fingerprint matches.
@@ -33,12 +36,14 @@ from slhsp.evaluation import report as files
 from slhsp.evaluation.environments import EnvironmentSpec
 from slhsp.evaluation.metrics import (
     end_reasons,
+    failure_summary,
     subtask_metrics,
     task_metrics,
     task_metrics_by_type,
 )
 from slhsp.evaluation.offline import OfflineResult, evaluate_offline, policy_teacher_forced
 from slhsp.evaluation.parallel import EpisodeSource, OnlineJob, Outcome, RunPolicy, run_online
+from slhsp.evaluation.supervision import Oracles
 from slhsp.evaluation.teacher_forcing import INSTRUCTION_SOURCES, SKILL_SOURCES, check_source
 
 Log = Callable[[str], None]
@@ -63,7 +68,8 @@ class EvaluationOptions:
     offline: bool = True
     tasks: bool = True
     subtasks: bool = True
-    nav: bool = False
+    nav: str = ""  # the "+nav" navigator (pose, scene), "" for none
+    oracles: tuple[str, ...] = ()  # parts replaced by ground truth in the task part
     workers: int = 1
     limit: int | None = None
     store: Path | None = None
@@ -78,7 +84,10 @@ class EvaluationOptions:
     @property
     def name(self) -> str:
         """Base name of the result files."""
-        return self.split + ("-nav" if self.nav else "") + (f"-{self.tag}" if self.tag else "")
+        name = self.split + (f"-nav-{self.nav}" if self.nav else "")
+        if self.oracles:
+            name += f"-oracle-{Oracles.parse(self.oracles).label}"
+        return name + (f"-{self.tag}" if self.tag else "")
 
     def parts(self) -> list[str]:
         """The requested sections, in report order."""
@@ -153,6 +162,8 @@ def fingerprint(run_dir: Path, store: Path, options: EvaluationOptions, part: st
         record["sources"] = list(options.sources)
     else:
         record["nav"] = options.nav
+        if options.oracles:
+            record["oracles"] = list(Oracles.parse(options.oracles).names)
         record["agent_overrides"] = dict(sorted(options.agent_overrides.items()))
     return record
 
@@ -177,10 +188,19 @@ def evaluate_run(
         raise EvaluationError("nothing to evaluate: choose --offline, --online and/or --subtasks")
     if options.workers < 1 or options.batch_size < 1:
         raise EvaluationError("--workers and --batch-size must be at least 1")
+    try:
+        oracles = Oracles.parse(options.oracles)
+    except ValueError as error:
+        raise EvaluationError(f"--oracle: {error}") from None
+    if oracles.names and "subtasks" in parts:
+        raise EvaluationError("--oracle applies to whole tasks: evaluate with --online only")
     store = split_store(run_dir, config, options.split, options.store)
     check_networks(run_dir, config.method, parts, options.sources)
     agent = _agent_config(config, options.agent_overrides)
-    environment = EnvironmentSpec(config.data.env, options.alfred_root)
+    try:
+        environment = EnvironmentSpec(config.data.env, options.alfred_root, options.nav or "pose")
+    except ValueError as error:
+        raise EvaluationError(f"--nav: {error}") from None
     if "tasks" in parts or "subtasks" in parts:
         environment.check()
     out = run_dir / "eval"
@@ -197,6 +217,7 @@ def evaluate_run(
         "store": str(store),
         "env": config.data.env,
         "nav": options.nav,
+        "oracles": list(oracles.names),
         "episodes": len(episodes),
         "limit": options.limit,
         "seed": config.seed,
@@ -265,10 +286,11 @@ def _compute(
     started = time.perf_counter()
     job = OnlineJob(
         part,  # type: ignore[arg-type]
-        navigate=options.nav,
+        navigate=bool(options.nav),
         batch_size=options.batch_size,
         max_subtask_steps=agent.max_subtask_steps,
         seed=config.seed,
+        oracles=options.oracles if part == "tasks" else (),
     )
     make_policy = RunPolicy(str(run_dir), with_planner=part == "tasks", agent=agent)
     source = EpisodeSource(store=store.resolve(), limit=options.limit)
@@ -286,21 +308,30 @@ def _compute(
     if part == "tasks":
         section["metrics"] = task_metrics(outcomes)  # type: ignore[arg-type]
         section["by_type"] = task_metrics_by_type(outcomes)  # type: ignore[arg-type]
+        section["failures"] = failure_summary(outcomes)  # type: ignore[arg-type]
         steps = sum(o.steps for o in outcomes)
         forced = sum(o.navigator_steps for o in outcomes)
         section["navigator_share"] = 100.0 * forced / steps if steps else 0.0
-        summary = f"v_task {section['metrics'].get('v_task', 0):.2f} %"
+        metrics = section["metrics"]
+        summary = (
+            f"v_task {metrics.get('v_task', 0):.2f} %, GC {metrics.get('gc', 0):.2f} %, "
+            f"PLW {metrics.get('v_task_plw', 0):.2f} %"
+        )
     else:
         section["metrics"] = subtask_metrics(outcomes)  # type: ignore[arg-type]
         summary = f"v_subtask {section['metrics'].get('v_subtask', 0):.2f} %"
-    say(f"{part}{' +nav' if options.nav else ''}: {summary} ({len(outcomes)} in {seconds:.1f} s)")
+    label = part + (f" +nav {options.nav}" if options.nav else "")
+    if job.oracles:
+        label += f" oracle {Oracles.parse(job.oracles).label}"
+    say(f"{label}: {summary} ({len(outcomes)} in {seconds:.1f} s)")
     return section, [_outcome_row(part, o) for o in outcomes]
 
 
 def _outcome_row(part: str, outcome: Outcome) -> dict[str, Any]:
     row = {"section": part, **asdict(outcome)}
-    if "instructions" in row:
-        row["instructions"] = list(row["instructions"])
+    for key in ("instructions", "records", "goal_conditions"):
+        if key in row:
+            row[key] = list(row[key])
     return row
 
 

@@ -1,4 +1,4 @@
-"""Two scripted policies that bound any learned one: the expert replayed, and random actions.
+"""Scripted policies that bound any learned one: the expert replayed, random actions, and none.
 
 Both satisfy the Policy contract (``slhsp.policy``), so they run through exactly the code that
 evaluates SLHSP and the baselines. They check an environment and the evaluation itself: the
@@ -6,13 +6,18 @@ expert must reach every goal and subtask and match every action (100 %), random 
 score low.
 
 - :class:`ExpertPolicy` knows the expert episodes. It identifies each started episode by its
-  goal (and the expert prefix, in low-level mode), narrowed by the observations it is shown,
-  and takes the expert's next action; it plans the expert's plan texts and ends at the end of
-  the expert's trajectory (or subtask, in low-level mode).
+  episode id when the caller gives them (evaluation does), else by its goal (and the expert
+  prefix, in low-level mode) narrowed by the observations it is shown; it takes the expert's
+  next action, plans the expert's plan texts and ends at the end of the expert's trajectory (or
+  subtask, in low-level mode).
 - :class:`RandomPolicy` takes uniformly random actions (and object classes for interactions)
   from one generator per episode, seeded by its seed, the goal and the prefix length (so an
   episode acts the same in any batch and any process), and ends after ``max_steps`` steps
   (``max_subtask_steps`` in low-level mode).
+- :class:`NoPolicy` has no low level at all: it follows the plan it is given (the plan oracle)
+  and every action must come from an oracle or a navigator; a step nobody forces ends the
+  episode (``no_oracle_action``). With the manipulation oracle and a navigator it measures the
+  ceiling that the scaffolding leaves to the learned parts (``slhsp sim ceiling``).
 """
 
 from __future__ import annotations
@@ -91,6 +96,7 @@ class _Scripted:
             if state.done[i]:
                 continue
             state.subtask_ended[i] = True
+            state.note_subtask_end(i, SUBTASK_DONE)
             if state.low_level:
                 state.done[i], state.reasons[i] = True, SUBTASK_DONE
             else:
@@ -142,19 +148,26 @@ class ExpertPolicy(_Scripted):
     def __init__(self, episodes: Sequence[Episode], space: ActionSpace) -> None:
         self.space = space
         self.by_goal: dict[str, list[Episode]] = defaultdict(list)
+        self.by_id: dict[str, Episode] = {}
         for episode in episodes:
             self.by_goal[episode.goal].append(episode)
+            self.by_id[episode.episode_id] = episode
 
     def start(
         self,
         goals: Sequence[str],
         instructions: Sequence[str] | None = None,
         prefixes: Sequence[Prefix | None] | None = None,
+        episode_ids: Sequence[str] | None = None,
     ) -> ScriptedState:
         """Begin one episode per goal (low-level mode: one expert subtask after its prefix)."""
         state, prefix_list = _new_state(goals, instructions, prefixes)
-        for goal, prefix in zip(goals, prefix_list, strict=True):
-            known = self.by_goal.get(goal)
+        ids: Sequence[str | None] = episode_ids if episode_ids is not None else [None] * len(goals)
+        for goal, prefix, episode_id in zip(goals, prefix_list, ids, strict=True):
+            if episode_id is not None and episode_id in self.by_id:
+                known = [self.by_id[episode_id]]
+            else:
+                known = self.by_goal.get(goal, [])
             if not known:
                 raise ValueError(f"ExpertPolicy: no expert episode has the goal {goal!r}")
             start = len(prefix) if prefix is not None else 0
@@ -239,8 +252,10 @@ class RandomPolicy(_Scripted):
         goals: Sequence[str],
         instructions: Sequence[str] | None = None,
         prefixes: Sequence[Prefix | None] | None = None,
+        episode_ids: Sequence[str] | None = None,
     ) -> ScriptedState:
         """Begin one episode per goal."""
+        del episode_ids
         state, prefix_list = _new_state(goals, instructions, prefixes)
         state.rngs = [
             np.random.default_rng([self.seed, _crc(goal), len(prefix) if prefix else 0])
@@ -276,6 +291,63 @@ class RandomPolicy(_Scripted):
                 arguments[takes] = rng.integers(self.space.num_arguments, size=int(takes.sum()))
             out.append((actions.astype(np.int64), arguments))
         return out
+
+
+class NoPolicy(_Scripted):
+    """No low-level policy: it follows the plan it is given, and acts only when forced."""
+
+    def __init__(self, space: ActionSpace) -> None:
+        self.space = space
+
+    def start(
+        self,
+        goals: Sequence[str],
+        instructions: Sequence[str] | None = None,
+        prefixes: Sequence[Prefix | None] | None = None,
+        episode_ids: Sequence[str] | None = None,
+    ) -> ScriptedState:
+        """Begin one episode per goal; its plan comes from ``set_plans``."""
+        del episode_ids
+        state, _ = _new_state(goals, instructions, prefixes)
+        state.planned = [[] for _ in goals]
+        return state
+
+    def set_plans(self, state: AgentState, plans: Sequence[Sequence[str]]) -> None:
+        """The plan of each episode (the plan oracle)."""
+        state.planned = [list(plan) for plan in plans]
+        for i in range(len(plans)):
+            self._next_instruction(state, i)
+
+    def _next_subtask(self, state: AgentState, i: int) -> None:
+        self._next_instruction(state, i)
+
+    def _next_instruction(self, state: AgentState, i: int) -> None:
+        planned = state.planned[i]
+        if len(state.plans[i]) >= len(planned):
+            state.done[i], state.reasons[i] = True, END_OF_PLAN
+            return
+        text = planned[len(state.plans[i])] or ""
+        state.plans[i].append(text)
+        state.instructions[i] = text
+        state.subtask_steps[i] = 0
+
+    def _choose(self, state: ScriptedState, i: int, observation: np.ndarray) -> tuple[int, int]:
+        """Nobody forced this step: the episode ends without acting."""
+        state.done[i], state.reasons[i] = True, NO_ORACLE_ACTION
+        return -1, NO_ARGUMENT
+
+    def teacher_forced(
+        self, episodes: Sequence[Episode], instructions: str = "plan"
+    ) -> list[tuple[np.ndarray, np.ndarray]]:
+        """No predictions: every step is -1."""
+        del instructions
+        return [
+            (np.full(len(e), -1, dtype=np.int64), np.full(len(e), NO_ARGUMENT)) for e in episodes
+        ]
+
+
+NO_ORACLE_ACTION = "no_oracle_action"
+"""NoPolicy's end reason when a step had no forced action."""
 
 
 def _crc(text: str) -> int:

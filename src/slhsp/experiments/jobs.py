@@ -78,6 +78,7 @@ def _options(setup: Setup, evaluation: EvalSpec) -> Any:
         tasks=part == "tasks",
         subtasks=part == "subtasks",
         nav=evaluation.nav,
+        oracles=evaluation.oracles,
         workers=setup.workers,
         limit=setup.limit,
         alfred_root=setup.alfred_root,
@@ -146,7 +147,8 @@ def run_evaluation(setup: Setup, evaluation: EvalSpec, log: Log) -> None:
 
         words = ["slhsp", "evaluate", "--run", str(run_dir), "--split", evaluation.split]
         words += ["--online" if evaluation.part == "tasks" else "--subtasks", "--reuse"]
-        words += ["--nav"] if evaluation.nav else []
+        words += ["--nav", evaluation.nav] if evaluation.nav else []
+        words += [word for name in evaluation.oracles for word in ("--oracle", name)]
         words += ["--tag", evaluation.part, "--workers", str(setup.workers)]
         words += ["--limit", str(setup.limit)] if setup.limit is not None else []
         evaluate_run(run_dir, _options(setup, evaluation), shlex.join(words), log)

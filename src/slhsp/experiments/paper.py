@@ -13,17 +13,18 @@ NOTE = (
     "come from the symbolic simulator (ALFRED) or from BabyAI, so they are a reference only."
 )
 
-Key = tuple[str, float, float, bool]
+Key = tuple[str, float, float, str]
 
 TABLE2: dict[Key, dict[str, tuple[float | None, float | None]]] = {
     # split -> (v_task, PLW) in %
-    ("slhsp", 10, 10, False): {"valid_unseen": (1.2, 0.5), "valid_seen": (1.7, 0.7)},
-    ("pseudo_label", 10, 10, False): {"valid_unseen": (0.0, None), "valid_seen": (None, None)},
-    ("seq2seq", 100, 100, False): {"valid_unseen": (0.0, None), "valid_seen": (None, None)},
-    ("seq2seq2seq", 100, 100, False): {"valid_unseen": (0.0, None), "valid_seen": (None, None)},
-    ("slhsp", 10, 10, True): {"valid_unseen": (23.7, 18.5), "valid_seen": (30.9, 24.9)},
+    ("slhsp", 10, 10, ""): {"valid_unseen": (1.2, 0.5), "valid_seen": (1.7, 0.7)},
+    ("pseudo_label", 10, 10, ""): {"valid_unseen": (0.0, None), "valid_seen": (None, None)},
+    ("seq2seq", 100, 100, ""): {"valid_unseen": (0.0, None), "valid_seen": (None, None)},
+    ("seq2seq2seq", 100, 100, ""): {"valid_unseen": (0.0, None), "valid_seen": (None, None)},
+    # the paper's "rule-based navigator with ground-truth environment information": ``pose``
+    ("slhsp", 10, 10, "pose"): {"valid_unseen": (23.7, 18.5), "valid_seen": (30.9, 24.9)},
     # the paper's (SL)^3 + planner (40.4) and + HLSM (15.5) use other navigators than ours
-    ("pseudo_label", 10, 10, True): {"valid_unseen": (None, None), "valid_seen": (None, None)},
+    ("pseudo_label", 10, 10, "pose"): {"valid_unseen": (None, None), "valid_seen": (None, None)},
 }
 TABLE2_NAV_NOTE = (
     "The paper's (SL)^3 + planner (40.4 unseen) and (SL)^3 + HLSM (15.5 unseen) use other "
@@ -38,12 +39,12 @@ TABLE3_KINDS = (
 TABLE3_HEADERS = ("GoTo", "Pickup", "Put", "Cool", "Heat", "Clean", "Slice", "Toggle")
 TABLE3: dict[Key, tuple[float, ...]] = {
     # valid_unseen v_subtask % per kind in TABLE3_KINDS order, then Avg.
-    ("slhsp", 10, 10, False): (40, 63, 45, 95, 98, 43, 42, 20, 56),
-    ("pseudo_label", 10, 10, False): (13, 50, 48, 75, 74, 56, 54, 32, 50),
-    ("seq2seq2seq", 100, 100, False): (15, 29, 42, 69, 58, 15, 50, 32, 39),
-    ("seq2seq", 100, 100, False): (14, 20, 15, 33, 64, 16, 25, 13, 25),
-    ("slhsp", 100, 100, False): (40, 66, 46, 99, 100, 42, 48, 31, 59),
-    ("pseudo_label", 100, 100, False): (15, 50, 45, 82, 75, 68, 55, 32, 53),
+    ("slhsp", 10, 10, ""): (40, 63, 45, 95, 98, 43, 42, 20, 56),
+    ("pseudo_label", 10, 10, ""): (13, 50, 48, 75, 74, 56, 54, 32, 50),
+    ("seq2seq2seq", 100, 100, ""): (15, 29, 42, 69, 58, 15, 50, 32, 39),
+    ("seq2seq", 100, 100, ""): (14, 20, 15, 33, 64, 16, 25, 13, 25),
+    ("slhsp", 100, 100, ""): (40, 66, 46, 99, 100, 42, 48, 31, 59),
+    ("pseudo_label", 100, 100, ""): (15, 50, 45, 82, 75, 68, 55, 32, 53),
 }
 
 TABLE4: dict[tuple[float, float], float] = {

@@ -106,9 +106,10 @@ class RunSpec:
         ]
 
 
-def setting_label(method: str, seg: float, ann: float, nav: bool = False) -> str:
-    """A table row's name: "SLHSP (10 %)", "SLHSP + nav (10 %)", "SLHSP (10 % seg + 1 % ann)"."""
-    name = METHOD_NAMES[method] + (" + nav" if nav else "")
+def setting_label(method: str, seg: float, ann: float, nav: str = "") -> str:
+    """A table row's name: "SLHSP (10 %)", "SLHSP + nav pose (10 %)", "SLHSP (10 % seg + 1 %
+    ann)"."""
+    name = METHOD_NAMES[method] + (f" + nav {nav}" if nav else "")
     if seg == ann:
         return f"{name} ({percent_text(ann)} %)"
     return f"{name} ({percent_text(seg)} % seg + {percent_text(ann)} % ann)"
@@ -121,25 +122,29 @@ class EvalSpec:
     run: RunSpec
     split: str
     part: str
-    nav: bool = False
+    nav: str = ""  # the "+nav" navigator (pose, scene), "" for none
+    oracles: tuple[str, ...] = ()  # parts replaced by ground truth (supervision.ORACLES)
 
     def __post_init__(self) -> None:
         if self.part not in PARTS:
             raise ValueError(f"unknown evaluation part {self.part!r}; parts: {', '.join(PARTS)}")
-        if self.nav and self.part != "tasks":
-            raise ValueError("+nav applies to the online task evaluation only")
+        if (self.nav or self.oracles) and self.part != "tasks":
+            raise ValueError("+nav and oracles apply to the online task evaluation only")
         if (self.run.method, self.part) not in _TRAINING:
             raise ValueError(f"{self.run.method} has no {self.part} evaluation")
 
     @property
     def name(self) -> str:
         """For progress lines and the dry-run listing."""
-        return f"{self.run.name} {self.split} {self.part}{' +nav' if self.nav else ''}"
+        name = f"{self.run.name} {self.split} {self.part}{f' +nav {self.nav}' if self.nav else ''}"
+        return name + (f" oracle {'+'.join(self.oracles)}" if self.oracles else "")
 
     @property
     def file_stem(self) -> str:
-        """Base name of the result file in ``RUN/eval/``."""
-        return f"{self.split}{'-nav' if self.nav else ''}-{self.part}"
+        """Base name of the result file in ``RUN/eval/`` (the runner's name for its options)."""
+        stem = self.split + (f"-nav-{self.nav}" if self.nav else "")
+        stem += f"-oracle-{'+'.join(self.oracles)}" if self.oracles else ""
+        return f"{stem}-{self.part}"
 
 
 def training_stages(method: str, part: str) -> tuple[str, ...]:

@@ -35,11 +35,17 @@ class Results:
         split: str,
         part: str,
         key: str,
-        nav: bool = False,
+        nav: str = "",
+        oracles: tuple[str, ...] = (),
     ) -> Summary:
         """One figure of a (method, seg, ann) setting over the setup's seeds."""
         method, seg, ann = setting
         return summarize(
-            (seed, self.value(EvalSpec(RunSpec(method, seg, ann, seed), split, part, nav), key))
+            (
+                seed,
+                self.value(
+                    EvalSpec(RunSpec(method, seg, ann, seed), split, part, nav, oracles), key
+                ),
+            )
             for seed in self.setup.seed_list
         )

@@ -146,7 +146,7 @@ def _evaluate(
     setup: Setup, evaluations: Sequence[EvalSpec], prefix: str, log: Log, activity: Activity
 ) -> None:
     for evaluation in evaluations:
-        what = f"{evaluation.split} {evaluation.part}{' +nav' if evaluation.nav else ''}"
+        what = evaluation.name.split(" ", 1)[1]
         if evaluation_done(setup, evaluation):
             log(f"{prefix}: {what}: done (reused)")
             continue

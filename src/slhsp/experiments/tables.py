@@ -36,13 +36,15 @@ from slhsp.viz.charts import grouped_bars
 
 Log = Callable[[str], None]
 Setting = tuple[str, float, float]
-TABLE2_ROWS: tuple[tuple[str, float, float, bool], ...] = (
-    ("slhsp", 10, 10, False),
-    ("pseudo_label", 10, 10, False),
-    ("seq2seq", 100, 100, False),
-    ("seq2seq2seq", 100, 100, False),
-    ("slhsp", 10, 10, True),
-    ("pseudo_label", 10, 10, True),
+TABLE2_ROWS: tuple[tuple[str, float, float, str], ...] = (
+    ("slhsp", 10, 10, ""),
+    ("pseudo_label", 10, 10, ""),
+    ("seq2seq", 100, 100, ""),
+    ("seq2seq2seq", 100, 100, ""),
+    ("slhsp", 10, 10, "pose"),
+    ("pseudo_label", 10, 10, "pose"),
+    ("slhsp", 10, 10, "scene"),
+    ("pseudo_label", 10, 10, "scene"),
 )
 TABLE3_ROWS: tuple[Setting, ...] = (
     ("slhsp", 10, 10),
@@ -91,7 +93,7 @@ def footer_lines(setup: Setup, extra: Sequence[str] = ()) -> list[str]:
 # ---- Table 2 ----------------------------------------------------------------------------------
 
 
-def table2_rows(env: str) -> list[tuple[str, float, float, bool]]:
+def table2_rows(env: str) -> list[tuple[str, float, float, str]]:
     """Table 2's rows for ``env`` (the "+nav" rows only where there is a navigator)."""
     return [row for row in TABLE2_ROWS if has_navigator(env) or not row[3]]
 
@@ -195,7 +197,7 @@ def write_table3(setup: Setup, folder: Path, log: Log) -> list[Path]:
     references: dict[str, list[float | None]] = {}
     for method, seg, ann in TABLE3_ROWS:
         label = setting_label(method, seg, ann)
-        published = paper.TABLE3.get((method, seg, ann, False)) if setup.env == "alfred" else None
+        published = paper.TABLE3.get((method, seg, ann, "")) if setup.env == "alfred" else None
         cells = [label]
         series[label], references[label] = [], []
         for index, (name, key) in enumerate(zip(names, keys, strict=True)):

@@ -132,8 +132,9 @@ def resolve(state: State, class_id: int, applies: Callable[[int], str]) -> tuple
     the reason for the first one)."""
     reach = state.view().reach
     matches = reach[state.classes[reach] == class_id]
-    if state.preferred >= 0 and matches.size > 1 and state.preferred in matches:
-        matches = np.concatenate(([state.preferred], matches[matches != state.preferred]))
+    if state.preferred and matches.size > 1:
+        chosen = np.isin(matches, state.preferred)
+        matches = np.concatenate((matches[chosen], matches[~chosen]))
     if matches.size == 0:
         return -1, f"no {human_name(CLASSES[class_id])} in reach"
     first_reason = ""

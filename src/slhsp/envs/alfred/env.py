@@ -32,7 +32,12 @@ from slhsp.data.episode import NO_ARGUMENT, Episode
 from slhsp.envs.alfred.actions import ACTIONS, INTERACTIONS, STOP, execute
 from slhsp.envs.alfred.goals import goal_conditions, goal_satisfied
 from slhsp.envs.alfred.mentions import acted_on
-from slhsp.envs.alfred.navigator import path_to_instances, path_to_pose, shortest_path
+from slhsp.envs.alfred.navigator import (
+    path_to_each_class,
+    path_to_instances,
+    path_to_pose,
+    shortest_path,
+)
 from slhsp.envs.alfred.objects import CLASS_ID, CLASSES, IS_MOVABLE, SLICES, lookup_class
 from slhsp.envs.alfred.paths import TrialRef
 from slhsp.envs.alfred.scene import SceneLibrary
@@ -194,6 +199,20 @@ class AlfredEnv(Environment):
         subgoals = self.trial.subgoals
         return subgoals[index].kind if 0 <= index < len(subgoals) else ""
 
+    def subtask_subgoals(self, episode: Episode) -> list[tuple[int, int]]:
+        """(first, last) plan subgoal index of each subtask of ``episode`` (of this trial)."""
+        spans = []
+        for subtask in episode.subtasks:
+            inside = self.trial.subgoals_within(subtask.start, subtask.end)
+            if not inside:
+                raise ValueError(f"episode {episode.episode_id!r}: a subtask covers no subgoal")
+            spans.append((inside[0].index, inside[-1].index))
+        return spans
+
+    def is_navigation(self, text: str) -> bool:
+        """Whether ``text`` is a "Go to the X" instruction naming a known class."""
+        return text.strip().lower().startswith("go to") and _goto_class(text) is not None
+
     def replay(self, episode: Episode, until_step: int) -> np.ndarray:
         """Reset to ``episode`` and execute its first ``until_step`` expert actions; they do not
         count against the step and failure limits."""
@@ -240,10 +259,8 @@ class AlfredEnv(Environment):
         if name is None:
             return None
         state = self.state
-        state.preferred = -1
-        classes = {CLASS_ID[name]}
-        if name in SLICES:
-            classes.add(CLASS_ID[SLICES[name][0]])
+        state.preferred = ()
+        classes = _class_ids(name)
         path: list[int] | None = None
         if self.navigator in ("pose", "expert"):
             subgoal = self._next_goto(classes)
@@ -253,7 +270,7 @@ class AlfredEnv(Environment):
                 assert subgoal.location is not None
                 path = path_to_pose(state, subgoal.location)
         if path is None:
-            path = self._scene_path(classes, following)
+            path = self._scene_path(name, following)
         return None if path is None else [(action, NO_ARGUMENT) for action in path]
 
     def _next_goto(self, classes: set[int]) -> Subgoal | None:
@@ -273,23 +290,52 @@ class AlfredEnv(Environment):
         first, last = self.trial.subgoal_spans()[subgoal.index]
         return [(int(actions[t]), int(arguments[t])) for t in range(first, last + 1)]
 
-    def _scene_path(self, classes: set[int], following: str | None) -> list[int] | None:
+    def _scene_path(self, name: str, following: str | None) -> list[int] | None:
         """To where the next instruction's object is in reach (choosing, and marking for the
-        interaction, the instance), else to the nearest instance of ``classes``."""
+        interaction, the instance), else to an instance of ``name`` (with something on or in
+        it in reach where possible)."""
         state = self.state
-        wanted = acted_on(following) if following else None
-        if wanted is not None:
-            candidates = _candidates(state, CLASS_ID[wanted], classes)
-            found = path_to_instances(state, candidates)
-            if found is not None:
-                path, state.preferred = found
+        classes = _class_ids(name)
+        present = {CLASSES[c] for c in np.unique(state.classes[state.active])}
+        target = acted_on(following, present, name) if following else None
+        candidates: list[int] = []
+        near = classes
+        if target is not None:
+            near = {CLASS_ID[n] for n in target.near} or classes
+            candidates = _candidates(state, {CLASS_ID[n] for n in target.classes}, near)
+        companions = {b: f for b, f in state.faucet_of.items() if b in candidates}
+        movable = bool(candidates) and bool(IS_MOVABLE[state.classes[candidates[0]]])
+        kinds = sorted({int(state.classes[i]) for i in candidates})
+        if len(kinds) > 1:  # an ambiguous word: where an instance of each class is in reach
+            groups = [[i for i in candidates if state.classes[i] == k] for k in kinds]
+            both = path_to_each_class(state, groups)
+            if both is not None:
+                path, chosen = both
+                state.preferred = tuple(chosen + _containers(state, chosen))
                 return path
-        return shortest_path(state, classes)
+        if not candidates or (movable and not _any_within(state, candidates, classes | near)):
+            candidates = _candidates(state, classes, classes)
+            companions = _contents_in_reach(state, candidates)
+        found = path_to_instances(state, candidates, companions)
+        if found is None:
+            return shortest_path(state, classes)
+        path, chosen = found
+        picked = [chosen] + ([companions[chosen]] if chosen in companions else [])
+        state.preferred = tuple(picked + _containers(state, picked))
+        return path
 
     @property
     def done(self) -> bool:
         """Whether the episode has ended (Stop or a limit)."""
         return self._done
+
+
+def _class_ids(name: str) -> set[int]:
+    """The class ids a navigation target stands for (with the pieces of a sliceable one)."""
+    classes = {CLASS_ID[name]}
+    if name in SLICES:
+        classes.add(CLASS_ID[SLICES[name][0]])
+    return classes
 
 
 def _goto_class(text: str) -> str | None:
@@ -303,21 +349,42 @@ def _goto_class(text: str) -> str | None:
     return lookup_class(text)
 
 
-def _candidates(state: State, class_id: int, near_classes: set[int]) -> list[int]:
-    """Instances of ``class_id`` the next interaction may act on: not carried, preferring
+def _candidates(state: State, class_ids: set[int], near_classes: set[int]) -> list[int]:
+    """Instances of ``class_ids`` the next interaction may act on: not carried, preferring
     those not yet moved by the agent and (for movables) those in or on a ``near_classes``."""
     _, carried = state.masks()
-    found = [
-        i
-        for i in np.flatnonzero((state.classes == class_id) & state.active)
-        if not carried[i]
-    ]
-    if IS_MOVABLE[class_id]:
+    wanted = np.isin(state.classes, sorted(class_ids)) & state.active
+    found = [i for i in np.flatnonzero(wanted) if not carried[i]]
+    if found and IS_MOVABLE[state.classes[found[0]]]:
         fresh = [i for i in found if not state.moved[i]]
         found = fresh or found
         inside = [i for i in found if _within(state, int(i), near_classes)]
         found = inside or found
     return [int(i) for i in found]
+
+
+def _any_within(state: State, objects: list[int], classes: set[int]) -> bool:
+    return any(_within(state, index, classes) for index in objects)
+
+
+def _contents_in_reach(state: State, receptacles: list[int]) -> dict[int, int]:
+    """A movable object on or in each receptacle that has one (to be in reach together)."""
+    found: dict[int, int] = {}
+    for index in np.flatnonzero(state.active & np.isin(state.parent, receptacles)):
+        if IS_MOVABLE[state.classes[index]]:
+            found.setdefault(int(state.parent[index]), int(index))
+    return found
+
+
+def _containers(state: State, objects: list[int]) -> list[int]:
+    """The receptacles around ``objects`` (innermost first): the ones to open."""
+    found = []
+    for index in objects:
+        parent = int(state.parent[index])
+        while parent >= 0:
+            found.append(parent)
+            parent = int(state.parent[parent])
+    return found
 
 
 def _within(state: State, index: int, classes: set[int]) -> bool:

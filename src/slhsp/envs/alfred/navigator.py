@@ -117,18 +117,49 @@ def shortest_path(state: State, class_ids: set[int]) -> list[int] | None:
     return None if found is None else found[0]
 
 
-def path_to_instances(state: State, objects: list[int]) -> tuple[list[int], int] | None:
-    """The shortest path to a pose from which one of ``objects`` can be acted on, and which
-    one (the first in ``objects`` order where several can); None when none can be reached."""
+def path_to_instances(
+    state: State, objects: list[int], companions: dict[int, int] | None = None
+) -> tuple[list[int], int] | None:
+    """The shortest path to a pose from which one of ``objects`` can be acted on (and its
+    companion too where some pose allows both: a sink basin's faucet), and which one (the
+    first in ``objects`` order where several can); None when none can be reached."""
     if not objects:
         return None
-    masks = [instance_poses(state, index) for index in objects]
+    masks = []
+    for index in objects:
+        mask = instance_poses(state, index)
+        companion = (companions or {}).get(index)
+        if companion is not None:
+            both = mask & instance_poses(state, companion)
+            mask = both if both.any() else mask
+        masks.append(mask)
     found = _search(state, np.logical_or.reduce(masks))
     if found is None:
         return None
     actions, (cell, rotation, h) = found
     chosen = next(index for index, mask in zip(objects, masks, strict=True)
                   if mask[cell, rotation, h])  # fmt: skip
+    return actions, chosen
+
+
+def path_to_each_class(state: State, groups: list[list[int]]) -> tuple[list[int], list[int]] | None:
+    """The shortest path to a pose from which an object of every group can be acted on (one
+    group per class an ambiguous instruction may mean), and the objects in reach there; None
+    when no pose has them all."""
+    masks = [[instance_poses(state, index) for index in group] for group in groups if group]
+    if not masks:
+        return None
+    joint = np.logical_and.reduce([np.logical_or.reduce(group) for group in masks])
+    found = _search(state, joint)
+    if found is None:
+        return None
+    actions, (cell, rotation, h) = found
+    chosen = [
+        next(
+            index for index, mask in zip(group, group_masks, strict=True) if mask[cell, rotation, h]
+        )
+        for group, group_masks in zip([g for g in groups if g], masks, strict=True)
+    ]
     return actions, chosen
 
 

@@ -79,8 +79,8 @@ class State:
     last_failed: bool = False
     last_target: int = -1
     """The object the last successful interaction acted on (-1 after navigation)."""
-    preferred: int = -1
-    """The object a navigator chose for the next interaction: tried first when in reach."""
+    preferred: tuple[int, ...] = ()
+    """Objects a navigator chose for the next interactions: tried first when in reach."""
     trial_aims: dict[tuple[int, int, int], tuple[tuple[str, bool], ...]] = field(
         default_factory=dict
     )
