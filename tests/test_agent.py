@@ -18,9 +18,9 @@ from slhsp.agent import (
     HierarchicalAgent,
     Prefix,
     act_in_gym,
-    rollout,
 )
 from slhsp.data.episode import Episode
+from slhsp.evaluation.online import run_tasks
 from slhsp.training.synthetic import SyntheticEnv, synthetic_episodes
 from tests.training import fixtures
 
@@ -82,21 +82,29 @@ def _low_level(
     return seen, taken, ends
 
 
-def test_rollout_runs_many_episodes_in_lockstep(agent: HierarchicalAgent) -> None:
-    results = rollout(agent, [SyntheticEnv() for _ in EPISODES], EPISODES)
+ENDS = {f"policy:{r}" for r in (END_OF_PLAN, STOPPED, MAX_SUBTASKS)} | {
+    "max_steps",
+    "max_failures",
+    "env_done",
+}
+
+
+def test_run_tasks_runs_many_episodes_in_lockstep(agent: HierarchicalAgent) -> None:
+    results = run_tasks(agent, [SyntheticEnv() for _ in EPISODES], EPISODES)
     assert len(results) == len(EPISODES)
     for result, episode in zip(results, EPISODES, strict=True):
-        assert result.reason in (END_OF_PLAN, STOPPED, MAX_SUBTASKS)
+        assert result.end_reason in ENDS
         assert 0 < result.steps <= 100
         plan = [s.plan_text for s in episode.subtasks]
         assert list(result.instructions) == plan[: len(result.instructions)]
-    assert sum(r.goal_reached for r in results) >= 3  # trained skills follow the true plan
+        assert [r["text"] for r in result.records] == list(result.instructions)
+    assert sum(r.success for r in results) >= 3  # trained skills follow the true plan
 
 
 def test_the_trained_describer_plans_in_the_full_agent(trained_agent: HierarchicalAgent) -> None:
-    results = rollout(trained_agent, [SyntheticEnv() for _ in EPISODES], EPISODES)
+    results = run_tasks(trained_agent, [SyntheticEnv() for _ in EPISODES], EPISODES)
     assert any(r.instructions for r in results)
-    assert all(r.reason in (END_OF_PLAN, STOPPED, MAX_SUBTASKS) for r in results)
+    assert all(r.end_reason in ENDS for r in results)
 
 
 def test_agent_actions_are_the_networks_greedy_choices_on_the_same_history(

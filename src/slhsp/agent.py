@@ -23,16 +23,17 @@ it is done), used for subtask evaluation after an expert prefix (``Prefix``); an
 driven steps (``act(..., forced_actions=...)``, ``end_subtask``, ``force_instruction``) for
 mixing in a navigator (+nav).
 
-Example::
+Example (the same lockstep loop as ``slhsp evaluate``)::
 
-    from slhsp.agent import HierarchicalAgent, rollout
-    from slhsp.envs.babyai import BabyAIEnv
+    from slhsp.agent import HierarchicalAgent
     from slhsp.data.store import load_episodes
+    from slhsp.envs.babyai import BabyAIEnv
+    from slhsp.evaluation.online import run_tasks
 
     agent = HierarchicalAgent.load("runs/babyai")
     episodes = load_episodes("data/babyai/valid.npz")[:16]
-    results = rollout(agent, [BabyAIEnv() for _ in episodes], episodes)
-    print(sum(r.goal_reached for r in results) / len(results))
+    outcomes = run_tasks(agent, [BabyAIEnv() for _ in episodes], episodes)
+    print(sum(o.success for o in outcomes) / len(outcomes))
 """
 
 from __future__ import annotations
@@ -50,7 +51,6 @@ from slhsp.config import AgentConfig
 from slhsp.data.batching import pad_sequences, padding_mask
 from slhsp.data.episode import NO_ARGUMENT, Episode
 from slhsp.data.text import encode_texts
-from slhsp.envs.base import Environment
 from slhsp.models.blocks import KVCache
 from slhsp.models.observation import previous_actions
 from slhsp.training.examples import collate_text, segment_ids
@@ -595,60 +595,8 @@ class HierarchicalAgent:
 
 
 # ---- running episodes --------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class RolloutResult:
-    """How one episode went."""
-
-    episode_id: str
-    goal_reached: bool
-    steps: int
-    failures: int
-    reason: str
-    instructions: tuple[str, ...]
-
-
-def rollout(
-    agent: HierarchicalAgent,
-    envs: Sequence[Environment],
-    episodes: Sequence[Episode],
-    on_step: Callable[[int], None] | None = None,
-) -> list[RolloutResult]:
-    """Run the full agent on ``episodes`` in lockstep, one environment per episode.
-
-    An episode ends at the agent's end of plan, when its environment says done, reaches its
-    goal, or passes ``max_steps`` / ``max_failures``. ``on_step(running)`` is called after each
-    lockstep step (e.g. to update a progress bar).
-    """
-    if len(envs) != len(episodes):
-        raise ValueError(f"{len(envs)} environments for {len(episodes)} episodes")
-    observations: list[Any] = [env.reset(e) for env, e in zip(envs, episodes, strict=True)]
-    state = agent.start([e.goal for e in episodes])
-    while state.running:
-        actions, arguments = agent.act(state, observations)
-        finished = []
-        for i in state.running:
-            env = envs[i]
-            result = env.step(int(actions[i]), int(arguments[i]))
-            observations[i] = result.observation
-            over = env.steps_taken >= env.max_steps or env.failures >= env.max_failures
-            if result.done or over or env.goal_reached():
-                finished.append(i)
-        agent.stop(state, finished)
-        if on_step is not None:
-            on_step(len(state.running))
-    return [
-        RolloutResult(
-            episode_id=e.episode_id,
-            goal_reached=env.goal_reached(),
-            steps=env.steps_taken,
-            failures=env.failures,
-            reason=state.reasons[i],
-            instructions=tuple(state.plans[i]),
-        )
-        for i, (env, e) in enumerate(zip(envs, episodes, strict=True))
-    ]
+# Batches of whole episodes run through :func:`slhsp.evaluation.online.run_tasks`, the one
+# lockstep loop that ``slhsp evaluate`` uses too.
 
 
 def act_in_gym(

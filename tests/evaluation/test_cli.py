@@ -59,11 +59,13 @@ def test_evaluate_writes_every_part_and_reuses_only_matching_results(run: Path) 
 
 
 def test_evaluate_with_the_navigator_writes_its_own_files(run: Path) -> None:
-    code, output = _evaluate(run, "--nav", "--subtasks")
+    code, output = _evaluate(run, "--nav", "pose", "--subtasks")
     assert code == 0, output
-    report = json.loads((run / "eval" / "valid-nav.json").read_text())
-    assert report["nav"] and "subtasks" in report and "offline" not in report
-    assert "(+nav)" in (run / "eval" / "valid-nav.md").read_text()
+    report = json.loads((run / "eval" / "valid-nav-pose.json").read_text())
+    assert report["nav"] == "pose" and "subtasks" in report and "offline" not in report
+    assert "(+nav pose)" in (run / "eval" / "valid-nav-pose.md").read_text()
+    code, output = _evaluate(run, "--nav", "nowhere", "--subtasks")
+    assert code == 2 and "unknown navigator 'nowhere'" in output
 
 
 def test_evaluate_fails_clearly(run: Path, tmp_path: Path) -> None:
@@ -82,3 +84,22 @@ def test_evaluate_fails_clearly(run: Path, tmp_path: Path) -> None:
     assert code == 2 and "agent.KEY=VALUE" in output
     code, output = _evaluate(tmp_path)
     assert code == 2 and "not a run folder" in output
+
+
+def test_the_readme_python_example_gives_what_evaluate_gives(
+    run: Path, babyai_stores: tuple[Path, Path]
+) -> None:
+    from slhsp.data.store import load_episodes
+    from slhsp.envs.babyai import BabyAIEnv
+    from slhsp.evaluation.online import run_tasks
+    from slhsp.policy import load_policy
+
+    code, output = _evaluate(run, "--online", "--tag", "example")
+    assert code == 0, output
+    rows = [json.loads(line) for line in (run / "eval" / "valid-example.jsonl").open()]
+    agent = load_policy(run)
+    episodes = load_episodes(babyai_stores[1])[:2]
+    outcomes = run_tasks(agent, [BabyAIEnv() for _ in episodes], episodes)
+    assert [(o.episode_id, o.success, o.steps) for o in outcomes] == [
+        (r["episode_id"], r["success"], r["steps"]) for r in rows if r["section"] == "tasks"
+    ]

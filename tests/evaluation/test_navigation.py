@@ -25,7 +25,7 @@ class _NavigatingSynthetic(SyntheticEnv):
     """The synthetic environment with a navigator: "go to the X" -> the expert's remaining
     steps of the current subtask."""
 
-    def navigate(self, target: str) -> list[tuple[int, int]] | None:
+    def navigate(self, target: str, following: str | None = None) -> list[tuple[int, int]] | None:
         episode = self._require()
         if not target.startswith("go to the"):
             return None

@@ -76,14 +76,15 @@ def test_table2_alfred_files_and_numbers(tmp_path: Path) -> None:
     assert [p.name for p in paths] == ["table2.csv", "table2.md", "table2.png"]
     assert all(p.stat().st_size > 0 for p in paths)
     rows = read_csv(paths[0])
-    slhsp = next(r for r in rows if r["method"] == "slhsp" and r["nav"] == "False"
+    slhsp = next(r for r in rows if r["method"] == "slhsp" and r["nav"] == ""
                  and r["split"] == "valid_unseen" and r["metric"] == "v_task")  # fmt: skip
     assert float(slhsp["mean"]) == pytest.approx(51.0 + 2.0)  # seeds 0, 1, 2 -> +0, +2, +4
     assert float(slhsp["std"]) == pytest.approx(2.0)
     assert slhsp["seed_2"] == "55.00"
     assert slhsp["paper"] == "1.2"
     text = paths[1].read_text()
-    assert "SLHSP + nav (10 %)" in text and "[23.7 (18.5)]" in text
+    assert "SLHSP + nav pose (10 %)" in text and "[23.7 (18.5)]" in text
+    assert "SLHSP + nav scene (10 %)" in text
     assert "seq2seq (100 %) | 21.0 ± 1.4 (2/3 seeds)" in text  # seed 2 of seq2seq is missing
     assert "images" in text
 
@@ -93,7 +94,7 @@ def test_table2_babyai_has_no_paper_numbers_and_no_nav(tmp_path: Path) -> None:
     paths = tables.write_table2(setup_for("babyai", tmp_path), tmp_path / "t2", print)
     rows = read_csv(paths[0])
     assert {r["split"] for r in rows} == {"valid"}
-    assert {r["nav"] for r in rows} == {"False"}
+    assert {r["nav"] for r in rows} == {""}
     assert all(r["paper"] == "" for r in rows)
     assert "not in the paper" in paths[1].read_text()
 

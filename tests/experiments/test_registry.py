@@ -34,7 +34,7 @@ def test_run_names_are_stable_and_readable() -> None:
 
 def test_setting_labels() -> None:
     assert setting_label("slhsp", 10, 10) == "SLHSP (10 %)"
-    assert setting_label("pseudo_label", 10, 10, nav=True) == "pseudo-label + nav (10 %)"
+    assert setting_label("pseudo_label", 10, 10, nav="pose") == "pseudo-label + nav pose (10 %)"
     assert setting_label("slhsp", 10, 1) == "SLHSP (10 % seg + 1 % ann)"
 
 
@@ -56,7 +56,7 @@ def test_bad_evaluations_are_refused() -> None:
     with pytest.raises(ValueError, match="unknown evaluation part"):
         EvalSpec(run, "valid", "nope")
     with pytest.raises(ValueError, match="nav"):
-        EvalSpec(run, "valid", "offline", nav=True)
+        EvalSpec(run, "valid", "offline", nav="pose")
     with pytest.raises(ValueError, match="no tsne"):
         EvalSpec(RunSpec("seq2seq", 100, 100), "valid", "tsne")
 
@@ -77,7 +77,7 @@ def test_run_and_evaluation_counts_per_seed() -> None:
         for name in EXPERIMENTS
     }
     assert counts == {
-        "table2": (4, 12),  # 4 rows x 2 splits + 2 "+nav" rows x 2 splits
+        "table2": (4, 16),  # 4 rows x 2 splits + 2 "+nav" rows x 2 splits
         "table3": (6, 6),
         "table4": (6, 6),
         "fig4": (14, 14),
@@ -94,7 +94,7 @@ def test_babyai_has_one_split_and_no_navigator() -> None:
     assert not any(e.nav for e in evaluations)
     alfred = EXPERIMENTS["table2"].evaluations("alfred", [0])
     assert {e.split for e in alfred} == {"valid_seen", "valid_unseen"}
-    assert sum(e.nav for e in alfred) == 4
+    assert sum(e.nav == "pose" for e in alfred) == sum(e.nav == "scene" for e in alfred) == 4
 
 
 def test_each_experiment_trains_only_what_it_needs() -> None:

@@ -145,6 +145,11 @@ class Supervisor:
             _Track(seen=len(plan) - (text is not None))
             for plan, text in zip(state.plans, state.instructions, strict=True)
         ]
+        if not state.low_level and getattr(policy, "plan", None) is None:
+            raise TypeError(
+                f"evaluation needs {type(policy).__name__}.plan(state) to know each episode's "
+                "instruction before it acts"
+            )
         if self.oracles.names and state.low_level:
             raise ValueError("oracles stand in for parts of the full agent: whole tasks only")
         if self.oracles.plan:
@@ -187,9 +192,9 @@ class Supervisor:
         return actions, arguments
 
     def acted(self, actions: np.ndarray, forced: np.ndarray) -> None:
-        """Count the step each acting episode takes under its current instruction."""
+        """Count the step each acting episode takes under its current instruction (the one
+        ``forced`` saw: an instruction a policy sets while acting starts at the next step)."""
         for i in np.flatnonzero(actions >= 0):
-            self._sync(int(i))
             track = self.tracks[i]
             if track.records:
                 record = track.records[-1]
@@ -283,13 +288,12 @@ class Supervisor:
         record = InstructionRecord(text, subgoals_before=env.subgoals_completed())
         track.records.append(record)
         track.closed, track.failures = False, env.failures
-        navigation = env.is_navigation(text)
-        if navigation and self.navigate:
-            path = env.navigate(text, self._following(i))
+        if self.navigate:
+            path = env.navigate(text, self._following(i))  # None: not a navigation one
             if path is not None:
                 record.executor, track.queue = NAVIGATOR, deque(path)
                 return
-        if not navigation and self.oracles.manipulation:
+        if not env.is_navigation(text) and self.oracles.manipulation:
             steps = self._expert_steps(i, env, episode)
             if steps is not None:
                 record.executor, track.queue = EXPERT, deque(steps)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from slhsp.experiments import figures, tables
+from slhsp.experiments import figures, ladder, tables
 from slhsp.experiments.sweep import Experiment
 
 EXPERIMENTS: dict[str, Experiment] = {
@@ -13,6 +13,12 @@ EXPERIMENTS: dict[str, Experiment] = {
             "online v_task (PLW) of SLHSP, pseudo-label, seq2seq, seq2seq2seq (+nav)",
             tables.table2_evaluations,
             tables.write_table2,
+        ),
+        Experiment(
+            "ladder",
+            "v_task, GC and PLW with oracles for the plan, boundaries and manipulation (+nav)",
+            ladder.ladder_evaluations,
+            ladder.write_ladder,
         ),
         Experiment(
             "table3",

@@ -1,0 +1,162 @@
+"""Who executes each instruction (policy, navigator, expert), the records, verdicts, oracles."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from slhsp.cli import app
+from slhsp.data.episode import Episode
+from slhsp.envs.alfred import ACTION_SPACE, AlfredEnv, SceneLibrary
+from slhsp.envs.alfred.episodes import build_episodes
+from slhsp.evaluation.metrics import failure_summary, task_metrics
+from slhsp.evaluation.online import run_tasks
+from slhsp.evaluation.scripted import ExpertPolicy, NoPolicy, RandomPolicy
+from slhsp.evaluation.supervision import (
+    ARRIVED,
+    EXPERT,
+    EXPERT_DONE,
+    NAVIGATOR,
+    PLAN_ENDED,
+    SUBTASK_FAILED,
+    SUCCESS,
+    Oracles,
+)
+from slhsp.training.synthetic import SPACE, SyntheticEnv, synthetic_episodes
+from tests.envs.alfred.conftest import write_toy_root
+
+
+@pytest.fixture
+def toy(tmp_path: Path) -> tuple[Path, Episode, SceneLibrary]:
+    root = write_toy_root(tmp_path / "alfred")
+    episode = build_episodes("train", root, progress=False).episodes[0]
+    return root, episode, SceneLibrary(root)
+
+
+ALL = Oracles(plan=True, manipulation=True)
+
+
+@pytest.mark.parametrize("navigator", ["expert", "pose", "scene"])
+def test_oracles_and_a_navigator_reach_the_toy_goal_with_nothing_learned(
+    toy: tuple[Path, Episode, SceneLibrary], navigator: str
+) -> None:
+    _, episode, library = toy
+    envs = AlfredEnv.many(1, library, navigator=navigator)
+    [outcome] = run_tasks(NoPolicy(ACTION_SPACE), envs, [episode], navigate=True, oracles=ALL)
+    assert outcome.success and outcome.verdict == SUCCESS, outcome.records
+    assert outcome.goal_conditions == (3, 3)
+    kinds = [s.kind for s in episode.subtasks]
+    executors = [r["executor"] for r in outcome.records]
+    assert executors == [NAVIGATOR if k == "GotoLocation" else EXPERT for k in kinds]
+    assert all(r["end"] in (ARRIVED, EXPERT_DONE) for r in outcome.records)
+    if navigator != "scene":  # the scene navigator does not go to the expert's target poses
+        assert outcome.subgoals_completed == outcome.subgoals == 6
+        assert [r["subgoals_before"] for r in outcome.records] == list(range(6))
+
+
+def test_an_unforced_step_ends_the_ceiling_episode_and_the_verdict_names_the_subgoal(
+    toy: tuple[Path, Episode, SceneLibrary],
+) -> None:
+    _, episode, library = toy
+    lost = replace(episode, subtasks=tuple(
+        replace(s, template="Go to the toilet") if s.kind == "GotoLocation" else s
+        for s in episode.subtasks))  # fmt: skip
+    [outcome] = run_tasks(NoPolicy(ACTION_SPACE), AlfredEnv.many(1, library), [lost],
+                          navigate=True, oracles=ALL)  # fmt: skip
+    assert not outcome.success and outcome.end_reason == "policy:no_oracle_action"
+    assert outcome.verdict == SUBTASK_FAILED and outcome.failed_subgoal == "GotoLocation"
+    assert outcome.failed_instruction == 0
+    summary = failure_summary([outcome])
+    assert summary["first_failed_subgoal_by_type"] == {
+        "pick_heat_then_place_in_recep": {"GotoLocation": 1}
+    }
+
+
+def test_a_plan_that_ends_early_is_told_from_a_failed_subtask(
+    toy: tuple[Path, Episode, SceneLibrary],
+) -> None:
+    _, episode, library = toy
+    end = episode.subtasks[1].end + 1  # the expert stops after the pickup
+    short = replace(episode, observations=episode.observations[:end],
+                    actions=episode.actions[:end], action_args=episode.action_args[:end],
+                    subtasks=episode.subtasks[:2])  # fmt: skip
+    expert = ExpertPolicy([short], ACTION_SPACE)
+    [outcome] = run_tasks(expert, AlfredEnv.many(1, library), [short])
+    assert not outcome.success and outcome.end_reason == "policy:end_of_plan"
+    assert outcome.verdict == PLAN_ENDED and outcome.subgoals_completed == 2
+    assert [r["subgoals_after"] - r["subgoals_before"] for r in outcome.records] == [1, 1]
+    metrics = task_metrics([outcome])
+    assert outcome.goal_conditions == (0, 3) and metrics["gc"] == metrics["v_task"] == 0.0
+
+
+def test_the_expert_is_found_by_episode_id_when_goals_repeat() -> None:
+    episodes = synthetic_episodes(2, seed=3)
+    twin = replace(episodes[1], goal=episodes[0].goal)  # same goal, other actions
+    expert = ExpertPolicy([episodes[0], twin], SPACE)
+    outcomes = run_tasks(expert, [SyntheticEnv(), SyntheticEnv()], [episodes[0], twin])
+    assert [o.success for o in outcomes] == [True, True]
+    assert [o.steps for o in outcomes] == [len(episodes[0]), len(twin)]
+
+
+def test_the_boundaries_oracle_ends_subtasks_at_their_alfred_check(
+    toy: tuple[Path, Episode, SceneLibrary],
+) -> None:
+    _, episode, library = toy
+    policy = ExpertPolicy([episode], ACTION_SPACE)
+    with pytest.raises(ValueError, match="separator"):
+        run_tasks(policy, AlfredEnv.many(1, library), [episode], oracles=Oracles(boundaries=True))
+    random = RandomPolicy(ACTION_SPACE, seed=0, max_steps=30)
+    with pytest.raises(ValueError, match="plans nothing"):
+        run_tasks(random, AlfredEnv.many(1, library), [episode], oracles=Oracles(plan=True))
+    with pytest.raises(ValueError, match="unknown oracle 'psychic'"):
+        Oracles.parse(["plan", "psychic"])
+    assert Oracles.parse(["manipulation", "plan"]).label == "plan+manipulation"
+
+
+def test_a_forced_instruction_is_what_the_navigator_reads() -> None:
+    episodes = synthetic_episodes(1, seed=5)
+
+    class Navigating(SyntheticEnv):
+        def navigate(self, target: str, following: str | None = None) -> list | None:
+            return [(0, -1)] * 3 if target == "go to the moon" else None
+
+    expert = ExpertPolicy(episodes, SPACE)
+    state = expert.start([episodes[0].goal], episode_ids=[episodes[0].episode_id])
+    from slhsp.evaluation.supervision import Supervisor
+
+    env = Navigating()
+    env.reset(episodes[0])
+    supervisor = Supervisor(expert, state, [env], episodes, navigate=True)
+    expert.force_instruction(state, 0, "go to the moon")
+    actions, _ = supervisor.forced()
+    assert actions[0] == 0 and supervisor.tracks[0].records[-1].executor == NAVIGATOR
+    assert supervisor.tracks[0].records[-1].text == "go to the moon"
+    assert np.all(actions >= 0)
+
+
+@pytest.mark.parametrize("navigator", ["expert", "pose"])
+def test_sim_ceiling_on_the_toy_data(
+    toy: tuple[Path, Episode, SceneLibrary], navigator: str
+) -> None:
+    root, _, _ = toy
+    result = CliRunner().invoke(app, ["sim", "ceiling", "--split", "train", "--nav", navigator,
+                                      "--alfred-root", str(root), "--json"])  # fmt: skip
+    assert result.exit_code == 0, result.output
+    import json
+
+    summary = json.loads(result.output.strip().splitlines()[-1])
+    assert summary["split"] == "train" and summary["nav"] == navigator
+    assert summary["tasks"] == 2 and summary["goal_success"] == 1.0
+
+
+@pytest.mark.alfred
+@pytest.mark.parametrize(("navigator", "least"), [("expert", 1.0), ("pose", 0.995)])
+def test_sim_ceiling_on_real_data(alfred_root: Path, navigator: str, least: float) -> None:
+    from slhsp.evaluation.ceiling import ceiling
+
+    summary, _ = ceiling("valid_unseen", navigator, alfred_root, limit=12, progress=False)
+    assert summary["goal_success"] >= least
