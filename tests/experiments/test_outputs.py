@@ -8,7 +8,7 @@ from typing import Any
 
 import pytest
 
-from slhsp.experiments import figures, tables
+from slhsp.experiments import figures, ladder, tables
 from slhsp.experiments.demo import demo_table, write_demo
 from slhsp.experiments.registry import EvalSpec
 from slhsp.experiments.results import Results
@@ -22,7 +22,8 @@ def fake_value(evaluation: EvalSpec) -> float:
     """A figure that depends on the run's seed, method and annotation (so means are known)."""
     run = evaluation.run
     base = {"slhsp": 50.0, "pseudo_label": 30.0, "seq2seq": 10.0, "seq2seq2seq": 20.0}[run.method]
-    return base + run.ann / 10 + 2.0 * run.seed + (5.0 if evaluation.nav else 0.0)
+    oracles = 10.0 * len(evaluation.oracles)
+    return base + run.ann / 10 + 2.0 * run.seed + (5.0 if evaluation.nav else 0.0) + oracles
 
 
 def fake_metrics(self: Results, evaluation: EvalSpec) -> dict[str, Any] | None:
@@ -32,7 +33,7 @@ def fake_metrics(self: Results, evaluation: EvalSpec) -> dict[str, Any] | None:
     if evaluation.part == "offline":
         return {"v_exact": value, "human/v_exact": value - 20.0}
     if evaluation.part == "tasks":
-        return {"v_task": value, "v_task_plw": value / 2}
+        return {"v_task": value, "v_task_plw": value / 2, "gc": value + 1.0}
     if evaluation.part == "subtasks":
         figures = {f"kind/{k}": value + i for i, k in enumerate(KINDS)}
         figures["v_subtask_mean_over_kinds"] = value + 3.5
@@ -166,3 +167,21 @@ def test_missing_results_still_give_files(tmp_path: Path) -> None:
     paths = tables.write_table4(setup, tmp_path / "table4", print)
     assert "| 10 % seg + 1 % ann | - | - | 70.2 |" in paths[1].read_text()
     assert figures.write_fig5(setup, tmp_path / "fig5", print) == []
+
+
+@pytest.mark.usefixtures("fake_results")
+def test_ladder_rows_go_from_all_oracles_to_none(tmp_path: Path) -> None:
+    setup = setup_for("alfred", tmp_path)
+    paths = ladder.write_ladder(setup, tmp_path / "ladder", print)
+    assert [p.name for p in paths] == ["ladder.csv", "ladder.md", "ladder.png"]
+    rows = [r for r in read_csv(paths[0]) if r["method"] == "slhsp" and r["split"] == "valid_unseen"
+            and r["metric"] == "v_task"]  # fmt: skip
+    assert rows[0]["oracles"] == "plan+boundaries+manipulation" and rows[0]["nav"] == "pose"
+    assert rows[-1]["oracles"] == "" and rows[-1]["nav"] == ""
+    assert len(rows) == 24
+    by_key = {(r["oracles"], r["nav"]): float(r["mean"]) for r in rows}
+    # the fake figure: 50 + 1 (10 % ann) + 2 * seed (0, 1, 2) -> 53 mean, + 5 with nav, + 10 each
+    assert by_key[("plan+boundaries+manipulation", "pose")] == pytest.approx(88.0)
+    assert by_key[("", "")] == pytest.approx(53.0)
+    text = paths[1].read_text()
+    assert "oracles" in text and "valid_seen GC" in text

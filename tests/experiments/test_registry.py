@@ -77,7 +77,8 @@ def test_run_and_evaluation_counts_per_seed() -> None:
         for name in EXPERIMENTS
     }
     assert counts == {
-        "table2": (4, 16),  # 4 rows x 2 splits + 2 "+nav" rows x 2 splits
+        "table2": (4, 16),  # 4 rows x 2 splits + 4 "+nav" rows (pose, scene) x 2 splits
+        "ladder": (3, 144),  # 3 methods x 8 oracle sets x 3 navigators (none too) x 2 splits
         "table3": (6, 6),
         "table4": (6, 6),
         "fig4": (14, 14),

@@ -15,12 +15,6 @@ EXPERIMENTS: dict[str, Experiment] = {
             tables.write_table2,
         ),
         Experiment(
-            "ladder",
-            "v_task, GC and PLW with oracles for the plan, boundaries and manipulation (+nav)",
-            ladder.ladder_evaluations,
-            ladder.write_ladder,
-        ),
-        Experiment(
             "table3",
             "online v_subtask per subtask type, SLHSP and baselines at 10 % and 100 %",
             tables.table3_evaluations,
@@ -31,6 +25,12 @@ EXPERIMENTS: dict[str, Experiment] = {
             "offline v_exact of SLHSP on the seg/ann grid",
             tables.table4_evaluations,
             tables.write_table4,
+        ),
+        Experiment(
+            "ladder",
+            "v_task, GC and PLW with oracles for the plan, boundaries and manipulation (+nav)",
+            ladder.ladder_evaluations,
+            ladder.write_ladder,
         ),
         Experiment(
             "fig4",
