@@ -22,7 +22,7 @@ from slhsp.envs.alfred.goals import goal_conditions, goal_satisfied
 from slhsp.envs.alfred.objects import CLASS_ID
 from slhsp.envs.alfred.paths import TrialRef
 from slhsp.envs.alfred.scene import SceneLibrary
-from slhsp.envs.alfred.state import COLD, HOT, ON
+from slhsp.envs.alfred.state import CLEAN, COLD, HOT, ON
 from slhsp.envs.alfred.subgoals import ArmedSubgoal, SubgoalProgress
 from slhsp.envs.alfred.trial import PddlParams, Subgoal
 from tests.envs.alfred.conftest import APPLE, COUNTER, MICROWAVE, TOY_TASK, TOY_TRIAL
@@ -131,6 +131,11 @@ def test_pickup_put_heat_toggle_checks_name_instances(toy_library: SceneLibrary)
     state.flags[state.index_of[APPLE], HOT] = 1
     assert armed(state, heat).holds(state, TOGGLE_ON)
     assert not armed(state, heat).holds(state, SLICE)
+    clean = Subgoal(3, "CleanObject", ("apple",), "Apple", APPLE, "SinkBasin", "Sink|x|SinkBasin")
+    assert not armed(state, clean).holds(state, TOGGLE_ON)
+    state.flags[state.index_of[APPLE], CLEAN] = 1
+    assert armed(state, clean).holds(state, TOGGLE_ON) and armed(state, clean).holds(state, PUT)
+    assert not armed(state, clean).holds(state, OPEN_OBJECT)  # not one of Clean's actions
     toggle = Subgoal(3, "ToggleObject", ("microwave",), "Microwave", MICROWAVE)
     assert not armed(state, toggle).holds(state, TOGGLE_ON)
     state.flags[state.index_of[MICROWAVE], ON] = 1

@@ -38,7 +38,14 @@ from slhsp.envs.alfred.navigator import (
     path_to_pose,
     shortest_path,
 )
-from slhsp.envs.alfred.objects import CLASS_ID, CLASSES, IS_MOVABLE, SLICES, lookup_class
+from slhsp.envs.alfred.objects import (
+    CLASS_ID,
+    CLASSES,
+    IS_MOVABLE,
+    SLICED_PARENT,
+    SLICES,
+    lookup_class,
+)
 from slhsp.envs.alfred.paths import TrialRef
 from slhsp.envs.alfred.scene import SceneLibrary
 from slhsp.envs.alfred.state import State, initial_state
@@ -297,12 +304,15 @@ class AlfredEnv(Environment):
         state = self.state
         classes = _class_ids(name)
         present = {CLASSES[c] for c in np.unique(state.classes[state.active])}
-        target = acted_on(following, present, name) if following else None
+        cut = {SLICED_PARENT[p] for p in present if p in SLICED_PARENT} - present
+        target = acted_on(following, present | cut, name) if following else None
         candidates: list[int] = []
         near = classes
         if target is not None:
             near = {CLASS_ID[n] for n in target.near} or classes
-            candidates = _candidates(state, {CLASS_ID[n] for n in target.classes}, near)
+            # a whole that is sliced already means its pieces
+            wanted = {CLASS_ID[SLICES[n][0] if n in cut else n] for n in target.classes}
+            candidates = _candidates(state, wanted, near)
         companions = {b: f for b, f in state.faucet_of.items() if b in candidates}
         movable = bool(candidates) and bool(IS_MOVABLE[state.classes[candidates[0]]])
         kinds = sorted({int(state.classes[i]) for i in candidates})
@@ -351,15 +361,25 @@ def _goto_class(text: str) -> str | None:
 
 def _candidates(state: State, class_ids: set[int], near_classes: set[int]) -> list[int]:
     """Instances of ``class_ids`` the next interaction may act on: not carried, preferring
-    those not yet moved by the agent and (for movables) those in or on a ``near_classes``."""
+    those not yet moved by the agent and (for movables) those in or on a ``near_classes``,
+    else those not inside a closed container."""
     _, carried = state.masks()
     wanted = np.isin(state.classes, sorted(class_ids)) & state.active
     found = [i for i in np.flatnonzero(wanted) if not carried[i]]
+    if found and state.held >= 0 and not IS_MOVABLE[state.classes[found[0]]]:
+        # a put: where the agent already placed one of the same class (a second object joins
+        # the first)
+        same = int(state.classes[state.held])
+        placed = {int(state.parent[i]) for i in np.flatnonzero(
+            (state.classes == same) & state.moved & state.active) if i != state.held}  # fmt: skip
+        found = [i for i in found if i in placed] or found
     if found and IS_MOVABLE[state.classes[found[0]]]:
         fresh = [i for i in found if not state.moved[i]]
         found = fresh or found
         inside = [i for i in found if _within(state, int(i), near_classes)]
-        found = inside or found
+        hidden, _ = state.masks()
+        # in a place the instruction names; else in sight rather than shut away
+        found = inside or [i for i in found if not hidden[i]] or found
     return [int(i) for i in found]
 
 

@@ -45,7 +45,7 @@ SYNONYMS: dict[str, str] = {
     "remote control": "RemoteControl", "controller": "RemoteControl", "tv": "Television",
     "computer": "Laptop", "laptop": "Laptop", "cd": "CD", "disc": "CD", "key": "KeyChain",
     "keys": "KeyChain", "key chain": "KeyChain", "keychain": "KeyChain", "glass": "Cup",
-    "wine bottle": "WineBottle", "bottle": "WineBottle", "spray bottle": "SprayBottle",
+    "wine bottle": "WineBottle", "spray bottle": "SprayBottle", "spray": "SprayBottle",
     "soap": "SoapBar", "bar of soap": "SoapBar", "soap bottle": "SoapBottle",
     "toilet paper": "ToiletPaper", "tissue box": "TissueBox", "tissues": "TissueBox",
     "credit card": "CreditCard", "card": "CreditCard", "cd case": "CD", "pencil": "Pencil",
