@@ -34,7 +34,7 @@ from slhsp.experiments.registry import (
 from slhsp.experiments.results import Results
 from slhsp.experiments.setup import Setup
 from slhsp.experiments.tables import footer_lines, seed_header, stat_cells
-from slhsp.viz.charts import grouped_bars
+from slhsp.viz.charts import lying_bars
 
 Log = Callable[[str], None]
 LADDER_METHODS: tuple[tuple[str, float, float], ...] = (
@@ -80,7 +80,8 @@ def write_ladder(setup: Setup, folder: Path, log: Log) -> list[Path]:
     series: dict[str, list[tuple[float, float]]] = {}
     for method, seg, ann in methods:
         for oracles, nav in ladder_rows(setup.env):
-            label = f"{setting_label(method, seg, ann)}: {row_label(oracles, nav)}"
+            label = row_label(oracles, nav)
+            label = f"{setting_label(method, seg, ann)}: {label}" if len(methods) > 1 else label
             cells = [setting_label(method, seg, ann), "+".join(oracles) or "none", nav or "none"]
             for split in splits:
                 for key, name in LADDER_METRICS:
@@ -107,7 +108,7 @@ def write_ladder(setup: Setup, folder: Path, log: Log) -> list[Path]:
         *footer_lines(setup),
     ]
     md_path = write_markdown(folder / "ladder.md", md)
-    png = grouped_bars(
+    png = lying_bars(
         labels, series, folder / "ladder.png", f"Oracle ladder: v_task ({setup.env})", "v_task (%)"
     )
     return [csv_path, md_path, png]

@@ -1,4 +1,5 @@
-"""Charts of experiment figures: grouped bars (tables) and curves against annotation (Figure 4).
+"""Charts of experiment figures: grouped bars (tables; lying bars for long row names, as the
+oracle ladder's) and curves against annotation (Figure 4).
 
 Both take means and standard deviations over seeds and draw the deviations as error bars; a
 paper reference, where given, is drawn as a black tick (bars) or a hollow marker (curves).
@@ -55,6 +56,39 @@ def grouped_bars(
                    fontsize=9)  # fmt: skip
     axes.legend(fontsize=7, ncols=min(3, len(series)))
     axes.grid(axis="y", alpha=0.3)
+    figure.tight_layout()
+    return save_figure(figure, out)
+
+
+def lying_bars(
+    rows: Sequence[str],
+    series: Mapping[str, Sequence[Stat]],
+    out: Path,
+    title: str,
+    xlabel: str,
+) -> Path:
+    """Horizontal bars of each series (mean, error bar = std) for every row, first row on top."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    height = 0.8 / max(1, len(series))
+    figure = Figure(figsize=(9.0, 1.2 + 0.22 * len(rows) * max(1, len(series))), dpi=110)
+    FigureCanvasAgg(figure)
+    axes = figure.add_subplot(1, 1, 1)
+    y = np.arange(len(rows), dtype=np.float64)[::-1]
+    for k, (label, stats) in enumerate(series.items()):
+        offset = y + 0.4 - height * (k + 0.5)
+        means = np.array([m for m, _ in stats], dtype=np.float64)
+        stds = np.array([0.0 if math.isnan(s) else s for _, s in stats], dtype=np.float64)
+        axes.barh(offset, np.nan_to_num(means), height * 0.92, xerr=stds,
+                  color=PALETTE[k % len(PALETTE)], label=label, capsize=2.0,
+                  error_kw={"lw": 0.8})  # fmt: skip
+    axes.set_yticks(y)
+    axes.set_yticklabels(rows, fontsize=7)
+    axes.set_xlabel(xlabel, fontsize=9)
+    axes.set_title(title, fontsize=9)
+    axes.legend(fontsize=7, loc="lower right")
+    axes.grid(axis="x", alpha=0.3)
     figure.tight_layout()
     return save_figure(figure, out)
 
