@@ -40,7 +40,21 @@ def test_expert_replays_reach_their_goals(alfred_root: Path, split: str) -> None
 @pytest.mark.parametrize("split", ["train", "valid_seen", "valid_unseen"])
 def test_full_split_replay_reaches_995_percent(alfred_root: Path, split: str) -> None:
     report = replay_split(split, alfred_root, workers=2, progress=False)
-    assert report.to_dict()["goal_success"] >= 0.995, report.failures()[:20]
+    summary = report.to_dict()
+    assert summary["goal_success"] >= 0.995, report.failures()[:20]
+    assert summary["subgoal_success_all"] >= 0.995  # ALFRED's checks
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("split", "navigator", "least"), [
+    ("valid_unseen", "expert", 1.0), ("valid_seen", "expert", 1.0), ("train", "expert", 0.995),
+    ("valid_unseen", "pose", 0.995), ("valid_seen", "pose", 0.995), ("train", "pose", 0.99),
+])  # fmt: skip
+def test_full_split_ceilings(alfred_root: Path, split: str, navigator: str, least: float) -> None:
+    from slhsp.evaluation.ceiling import ceiling
+
+    summary, _ = ceiling(split, navigator, alfred_root, workers=2, progress=False)
+    assert summary["goal_success"] >= least
 
 
 def test_episodes_reset_reproduces_the_recorded_view(
