@@ -18,6 +18,7 @@ from slhsp.evaluation.online import run_tasks
 from slhsp.evaluation.scripted import ExpertPolicy, NoPolicy, RandomPolicy
 from slhsp.evaluation.supervision import (
     ARRIVED,
+    CHECK_MET,
     EXPERT,
     EXPERT_DONE,
     NAVIGATOR,
@@ -102,7 +103,20 @@ def test_the_expert_is_found_by_episode_id_when_goals_repeat() -> None:
     assert [o.steps for o in outcomes] == [len(episodes[0]), len(twin)]
 
 
-def test_the_boundaries_oracle_ends_subtasks_at_their_alfred_check(
+def test_the_boundaries_oracle_switches_the_separator_off_for_its_run_only(
+    toy: tuple[Path, Episode, SceneLibrary],
+) -> None:
+    _, episode, library = toy
+
+    class WithSeparator(ExpertPolicy):
+        threshold = 0.5
+
+    policy = WithSeparator([episode], ACTION_SPACE)
+    run_tasks(policy, AlfredEnv.many(1, library), [episode], oracles=Oracles(boundaries=True))
+    assert policy.threshold == 0.5
+
+
+def test_oracles_refuse_policies_they_cannot_stand_in_for(
     toy: tuple[Path, Episode, SceneLibrary],
 ) -> None:
     _, episode, library = toy
@@ -160,3 +174,28 @@ def test_sim_ceiling_on_real_data(alfred_root: Path, navigator: str, least: floa
 
     summary, _ = ceiling("valid_unseen", navigator, alfred_root, limit=12, progress=False)
     assert summary["goal_success"] >= least
+
+
+def test_the_boundaries_oracle_ends_a_subtask_when_its_check_holds(
+    toy: tuple[Path, Episode, SceneLibrary],
+) -> None:
+    _, episode, library = toy
+
+    class Wandering(NoPolicy):
+        """Follows its plan with random navigation steps; never ends a subtask itself."""
+
+        threshold = 0.5
+
+        def _choose(self, state, i, observation):  # type: ignore[no-untyped-def]
+            self.steps = getattr(self, "steps", 0) + 1
+            return (self.steps % 2) + 1, -1  # RotateLeft / RotateRight in turn
+
+    plan = Oracles(plan=True)
+    both = Oracles(plan=True, boundaries=True)
+    env = AlfredEnv.many(1, library, max_steps=40)
+    [free] = run_tasks(Wandering(ACTION_SPACE), env, [episode], oracles=plan)
+    [bounded] = run_tasks(Wandering(ACTION_SPACE), env, [episode], oracles=both)
+    assert len(free.records) == 1 and free.end_reason == "max_steps"  # never ends a subtask
+    first = bounded.records[0]
+    assert first["end"] == CHECK_MET and first["steps"] == 1 and first["subgoals_after"] == 1
+    assert bounded.records[1]["text"] == episode.subtasks[1].plan_text

@@ -99,7 +99,10 @@ def run_tasks(
     def end_after_step(i: int, result: StepResult) -> str:
         return environment_end(envs[i], result)
 
-    ends = _lockstep(policy, state, envs, observations, supervisor, end_after_step, on_done)
+    try:
+        ends = _lockstep(policy, state, envs, observations, supervisor, end_after_step, on_done)
+    finally:
+        supervisor.close()
     outcomes = []
     for i, (env, e) in enumerate(zip(envs, episodes, strict=True)):
         success = bool(env.goal_reached())

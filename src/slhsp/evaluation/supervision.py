@@ -157,10 +157,12 @@ class Supervisor:
             if set_plans is None:
                 raise ValueError(f"{type(policy).__name__} plans nothing: no plan oracle for it")
             set_plans(state, [[s.plan_text or "" for s in e.subtasks] for e in episodes])
+        self._threshold: float | None = None
         if self.oracles.boundaries:
             if not hasattr(policy, "threshold"):
                 raise ValueError(f"{type(policy).__name__} has no separator to replace")
-            policy.threshold = float("inf")  # the separator never ends a subtask
+            self._threshold = policy.threshold
+            policy.threshold = float("inf")  # the separator never ends a subtask (until close)
         if self.oracles.names and any(env.subgoals_completed() is None for env in self.envs):
             raise ValueError("oracles need an environment that tracks the expert's subgoals")
 
@@ -215,6 +217,11 @@ class Supervisor:
             self.policy.end_subtask(self.state, ended)
 
     # ---- at the end ------------------------------------------------------------------------
+
+    def close(self) -> None:
+        """Give the policy back its separator threshold (after the boundaries oracle)."""
+        if self._threshold is not None:
+            self.policy.threshold, self._threshold = self._threshold, None
 
     def records(self, i: int, end: str) -> tuple[InstructionRecord, ...]:
         """Episode ``i``'s instruction records, the open one closed with the episode's end."""
