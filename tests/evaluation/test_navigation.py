@@ -46,6 +46,9 @@ def test_the_navigator_executes_navigation_subtasks_of_the_plan() -> None:
     assert [t.navigator_steps for t in plain] == [0] * len(EPISODES)
     assert [t.navigator_steps for t in nav] == [_goto_steps(e) for e in EPISODES]
     assert [t.instructions for t in nav] == [t.instructions for t in plain]
+    ends = {(r["executor"], r["end"]) for t in nav for r in t.records}
+    assert ("navigator", "navigator_arrived") in ends
+    assert all(end != "separator" for _, end in ends)  # the expert has none; no stale reasons
 
 
 def _split_by_kind(outcomes: list[Any], kind: str) -> tuple[list[Any], list[Any]]:

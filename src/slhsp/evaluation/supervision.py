@@ -280,14 +280,13 @@ class Supervisor:
         record.failed_actions = env.failures - track.failures
 
     def _end_cause(self, i: int) -> str:
-        track = self.tracks[i]
-        if track.cause:
-            return track.cause
+        """Why the current instruction ended: the supervisor's reason, else the policy's (read
+        once: the policy's note is cleared either way)."""
         causes = getattr(self.state, "subtask_causes", None)
         cause = causes[i] if causes else ""
         if causes:
             causes[i] = ""
-        return _POLICY_ENDS.get(cause, cause)
+        return self.tracks[i].cause or _POLICY_ENDS.get(cause, cause)
 
     def _start(self, i: int, text: str) -> None:
         """Open instruction ``text``'s record and give it its executor."""
