@@ -58,14 +58,17 @@ def test_evaluate_writes_every_part_and_reuses_only_matching_results(run: Path) 
     assert changed["agent"]["max_subtask_steps"] == 5
 
 
-def test_evaluate_with_the_navigator_writes_its_own_files(run: Path) -> None:
+def test_evaluate_checks_the_navigator_and_oracle_options(run: Path) -> None:
+    from slhsp.evaluation.runner import EvaluationOptions
+
     code, output = _evaluate(run, "--nav", "pose", "--subtasks")
-    assert code == 0, output
-    report = json.loads((run / "eval" / "valid-nav-pose.json").read_text())
-    assert report["nav"] == "pose" and "subtasks" in report and "offline" not in report
-    assert "(+nav pose)" in (run / "eval" / "valid-nav-pose.md").read_text()
+    assert code == 2 and "the babyai environment has no navigator" in output
     code, output = _evaluate(run, "--nav", "nowhere", "--subtasks")
     assert code == 2 and "unknown navigator 'nowhere'" in output
+    code, output = _evaluate(run, "--oracle", "plan", "--subtasks")
+    assert code == 2 and "whole tasks" in output
+    options = EvaluationOptions("valid_unseen", nav="scene", oracles=("manipulation", "plan"))
+    assert options.name == "valid_unseen-nav-scene-oracle-plan+manipulation"
 
 
 def test_evaluate_fails_clearly(run: Path, tmp_path: Path) -> None:

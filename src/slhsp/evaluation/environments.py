@@ -50,6 +50,11 @@ class EnvironmentSpec:
 
         return [SyntheticEnv() for _ in range(count)]
 
+    @property
+    def has_navigator(self) -> bool:
+        """Whether "+nav" means anything here (symbolic ALFRED's navigators; BabyAI has none)."""
+        return self.name == "alfred"
+
     def check(self) -> None:
         """Fail early, with a clear message, when the environment's data is missing."""
         if self.name == "alfred":

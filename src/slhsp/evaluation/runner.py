@@ -201,6 +201,8 @@ def evaluate_run(
         environment = EnvironmentSpec(config.data.env, options.alfred_root, options.nav or "pose")
     except ValueError as error:
         raise EvaluationError(f"--nav: {error}") from None
+    if options.nav and not environment.has_navigator:
+        raise EvaluationError(f"--nav: the {config.data.env} environment has no navigator")
     if "tasks" in parts or "subtasks" in parts:
         environment.check()
     out = run_dir / "eval"
