@@ -182,7 +182,7 @@ def test_the_boundaries_oracle_ends_a_subtask_when_its_check_holds(
     _, episode, library = toy
 
     class Wandering(NoPolicy):
-        """Follows its plan with random navigation steps; never ends a subtask itself."""
+        """Follows its plan turning left and right in turn; never ends a subtask itself."""
 
         threshold = 0.5
 

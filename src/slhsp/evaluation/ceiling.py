@@ -11,7 +11,6 @@ navigation actions) the expert's whole trajectory is replayed, so every goal mus
 
 from __future__ import annotations
 
-import functools
 import time
 from pathlib import Path
 from typing import Any
@@ -53,7 +52,7 @@ def ceiling(
     environment = EnvironmentSpec("alfred", root, navigator)
     job = OnlineJob("tasks", navigate=True, batch_size=batch_size, oracles=CEILING_ORACLES)
     outcomes: list[TaskOutcome] = run_online(  # type: ignore[assignment]
-        functools.partial(_no_policy), environment.make, EpisodeSource(episodes=episodes), job,
+        _no_policy, environment.make, EpisodeSource(episodes=episodes), job,
         workers, progress,
     )  # fmt: skip
     metrics = task_metrics(outcomes)

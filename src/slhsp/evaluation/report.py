@@ -21,6 +21,19 @@ from slhsp.envs.alfred.trial import SUBGOAL_KINDS
 from slhsp.training.checkpoint import atomic_target
 
 SECTIONS = ("offline", "tasks", "subtasks")
+
+
+def result_name(split: str, nav: str = "", oracles: Sequence[str] = (), tag: str = "") -> str:
+    """Base name of an evaluation's files: ``<split>[-nav-NAV][-oracle-O1+O2][-TAG]`` (the
+    oracles in the order of :data:`slhsp.evaluation.supervision.ORACLES`)."""
+    from slhsp.evaluation.supervision import Oracles
+
+    name = split + (f"-nav-{nav}" if nav else "")
+    if oracles:
+        name += f"-oracle-{Oracles.parse(oracles).label}"
+    return name + (f"-{tag}" if tag else "")
+
+
 KIND_ORDER = SUBGOAL_KINDS
 """ALFRED's subtask kinds in the order of the paper's Table 3; other kinds follow, sorted."""
 

@@ -84,10 +84,7 @@ class EvaluationOptions:
     @property
     def name(self) -> str:
         """Base name of the result files."""
-        name = self.split + (f"-nav-{self.nav}" if self.nav else "")
-        if self.oracles:
-            name += f"-oracle-{Oracles.parse(self.oracles).label}"
-        return name + (f"-{self.tag}" if self.tag else "")
+        return files.result_name(self.split, self.nav, self.oracles, self.tag)
 
     def parts(self) -> list[str]:
         """The requested sections, in report order."""

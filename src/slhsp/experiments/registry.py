@@ -141,10 +141,10 @@ class EvalSpec:
 
     @property
     def file_stem(self) -> str:
-        """Base name of the result file in ``RUN/eval/`` (the runner's name for its options)."""
-        stem = self.split + (f"-nav-{self.nav}" if self.nav else "")
-        stem += f"-oracle-{'+'.join(self.oracles)}" if self.oracles else ""
-        return f"{stem}-{self.part}"
+        """Base name of the result file in ``RUN/eval/`` (the runner's, tagged with the part)."""
+        from slhsp.evaluation.report import result_name
+
+        return result_name(self.split, self.nav, self.oracles, self.part)
 
 
 def training_stages(method: str, part: str) -> tuple[str, ...]:

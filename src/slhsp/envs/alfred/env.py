@@ -34,6 +34,7 @@ from slhsp.envs.alfred.goals import goal_conditions, goal_satisfied
 from slhsp.envs.alfred.navigator import path_to_pose
 from slhsp.envs.alfred.objects import CLASS_ID, CLASSES, lookup_class
 from slhsp.envs.alfred.paths import TrialRef
+from slhsp.envs.alfred.replay import expert_actions
 from slhsp.envs.alfred.scene import SceneLibrary
 from slhsp.envs.alfred.scene_navigator import scene_path, target_classes
 from slhsp.envs.alfred.state import State, initial_state
@@ -279,8 +280,6 @@ class AlfredEnv(Environment):
 
     def _expert_steps(self, subgoal: Subgoal) -> list[tuple[int, int]]:
         """The expert's own actions of ``subgoal``."""
-        from slhsp.envs.alfred.replay import expert_actions
-
         actions, arguments = expert_actions(self.trial)
         first, last = self.trial.subgoal_spans()[subgoal.index]
         return [(int(actions[t]), int(arguments[t])) for t in range(first, last + 1)]

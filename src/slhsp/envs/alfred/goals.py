@@ -57,11 +57,6 @@ def _inside(state: State, objects: np.ndarray, class_id: int) -> np.ndarray:
     return objects[ok]
 
 
-def count_inside(state: State, object_class: int, receptacle_class: int) -> int:
-    """How many objects of ``object_class`` lie directly in one of ``receptacle_class``."""
-    return int(_inside(state, _of_class(state, object_class), receptacle_class).size)
-
-
 def goal_satisfied(state: State, task_type: str, pddl: PddlParams) -> bool:
     """Whether ``state`` meets the goal of a ``task_type`` task with parameters ``pddl``."""
     met, total = goal_conditions(state, task_type, pddl)
