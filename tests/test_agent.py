@@ -9,15 +9,16 @@ import numpy as np
 import pytest
 import torch
 
-from slhsp.agent import (
+from slhsp.agent import HierarchicalAgent
+from slhsp.agent.gym import act_in_gym
+from slhsp.agent.planners import DescriberPlanner
+from slhsp.agent.policy import (
     END_OF_PLAN,
     MAX_SUBTASK_STEPS,
     MAX_SUBTASKS,
     STOPPED,
     SUBTASK_DONE,
-    HierarchicalAgent,
     Prefix,
-    act_in_gym,
 )
 from slhsp.data.episode import Episode
 from slhsp.evaluation.online import run_tasks
@@ -53,7 +54,8 @@ def trained_agent(synthetic_run: Path) -> HierarchicalAgent:
 @pytest.fixture(scope="module")
 def agent(synthetic_run: Path) -> HierarchicalAgent:
     loaded = HierarchicalAgent.load(synthetic_run)
-    loaded.models.describer = OracleDescriber(EPISODES)  # type: ignore[assignment]
+    oracle = OracleDescriber(EPISODES)
+    loaded.planner = DescriberPlanner(oracle, loaded.config.max_subtasks)  # type: ignore[arg-type]
     return loaded
 
 
@@ -118,12 +120,12 @@ def test_agent_actions_are_the_networks_greedy_choices_on_the_same_history(
     arguments = torch.full_like(actions, -1)
     valid = torch.ones_like(actions, dtype=torch.bool)
     with torch.no_grad():
-        ids, mask = agent._text([episode.subtasks[0].plan_text or ""])
+        ids, mask = agent.controller.texts.batch([episode.subtasks[0].plan_text or ""])
         z = models.prior(ids, mask).mean[:, None]
         logits, argument_logits = models.skills.decode(
             obs, actions, arguments, valid, z, torch.zeros_like(actions)
         )
-        goal, goal_mask = agent._text([episode.goal])
+        goal, goal_mask = agent.controller.texts.batch([episode.goal])
         separator = models.separator(obs, actions, arguments, valid, goal, goal_mask)
     assert logits.argmax(-1)[0].tolist() == taken[0]
     assert np.allclose(torch.sigmoid(separator)[0].numpy(), ends[0], atol=1e-5)
@@ -176,7 +178,7 @@ def test_prefix_history_is_read_before_the_agent_acts(agent: HierarchicalAgent) 
         q = skills.posterior(
             obs[:, :start], acts[:, :start], args[:, :start], segments[:, :start], 1
         )
-        ids, mask = agent._text([episode.subtasks[1].plan_text or ""])
+        ids, mask = agent.controller.texts.batch([episode.subtasks[1].plan_text or ""])
         z = torch.cat([q.mean, agent.models.prior(ids, mask).mean[:, None]], dim=1)
         logits, _ = skills.decode(obs, acts, args, torch.ones_like(acts).bool(), z, segments)
     assert int(actions[0]) == int(logits[0, start].argmax())
@@ -211,7 +213,7 @@ def test_stopped_episodes_leave_the_batch(agent: HierarchicalAgent) -> None:
     agent.stop(state, [1])
     actions, _ = agent.act(state, observations)
     assert actions[1] == -1 and state.reasons[1] == STOPPED
-    assert 1 not in state.rows and state.decoder_caches[0].length == 2
+    assert 1 not in state.rows and state.controller.caches[0].length == 2
     with pytest.raises(ValueError, match="3 episodes"):
         agent.act(state, observations[:2])
 
@@ -256,7 +258,7 @@ def test_teacher_forced_predictions_follow_the_expert_history(agent: Hierarchica
 
 
 def test_agent_satisfies_the_policy_contract(agent: HierarchicalAgent) -> None:
-    from slhsp.policy import Policy
+    from slhsp.agent.policy import Policy
 
     assert isinstance(agent, Policy)
     assert agent.threshold == agent.models.boundary_threshold

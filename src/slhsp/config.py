@@ -8,13 +8,16 @@ works too. Overrides use dotted keys and YAML values (``skills.beta=0.02``,
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Iterable, Mapping
 from importlib import resources
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, get_origin
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+from slhsp.registry import env_names, method_names
 
 
 class _Section(BaseModel):
@@ -24,7 +27,7 @@ class _Section(BaseModel):
 class DataConfig(_Section):
     """Where the episodes come from and how sparse the annotations are."""
 
-    env: Literal["babyai", "alfred"] = Field("babyai", description="environment of the episodes")
+    env: str = Field("babyai", description="environment of the episodes (babyai, alfred, ...)")
     train: str = Field("", description="episode store of the train split")
     valid: dict[str, str] = Field(
         default_factory=dict, description="validation splits by name -> episode store"
@@ -39,6 +42,14 @@ class DataConfig(_Section):
     max_episodes: int | None = Field(None, ge=1, description="use only the first N train episodes")
     # the figures each stage writes to metrics.json are computed on these episodes
     max_valid_episodes: int | None = Field(None, ge=1, description="first N per valid split")
+
+    @field_validator("env")
+    @classmethod
+    def _known_env(cls, value: str) -> str:
+        names = env_names()
+        if value not in names:
+            raise ValueError(f"unknown environment {value!r}; environments: {', '.join(names)}")
+        return value
 
 
 class ModelConfig(_Section):
@@ -100,6 +111,13 @@ class SkillsConfig(StageConfig):
     )
 
 
+class PolicyConfig(StageConfig):
+    """The baselines' text-conditioned policy (sized by ``model``, like the skill decoder)."""
+
+    # each trajectory is one example per epoch whose annotations are drawn in turn
+    one_per_trajectory: bool = Field(True, description="learn from each trajectory once")
+
+
 class DescriberConfig(StageConfig):
     """Describer pi_de: a T5 model."""
 
@@ -143,8 +161,8 @@ class Config(_Section):
     """Everything a run needs; written to the run folder as ``config.yaml``."""
 
     seed: int = Field(0, description="seed of every random choice in the run")
-    method: Literal["slhsp", "seq2seq", "seq2seq2seq", "pseudo_label"] = Field(
-        "slhsp", description="what to train: SLHSP or one of the baselines (paper 4.2)"
+    method: str = Field(
+        "slhsp", description="what to train: SLHSP, a baseline (paper 4.2) or a plugin's method"
     )
     data: DataConfig = Field(default_factory=DataConfig)
     model: ModelConfig = Field(default_factory=ModelConfig)
@@ -152,8 +170,19 @@ class Config(_Section):
     skills: SkillsConfig = Field(default_factory=SkillsConfig)
     prior: StageConfig = Field(default_factory=StageConfig)
     describer: DescriberConfig = Field(default_factory=DescriberConfig)
+    policy: PolicyConfig = Field(default_factory=PolicyConfig)
+    labeler: DescriberConfig = Field(default_factory=DescriberConfig)
     trainer: TrainerConfig = Field(default_factory=TrainerConfig)
     agent: AgentConfig = Field(default_factory=AgentConfig)
+
+
+    @field_validator("method")
+    @classmethod
+    def _known_method(cls, value: str) -> str:
+        names = method_names()
+        if value not in names:
+            raise ValueError(f"unknown method {value!r}; methods: {', '.join(names)}")
+        return value
 
 
 class ConfigError(ValueError):
@@ -186,9 +215,34 @@ def save_config(config: Config, path: str | Path) -> None:
     Path(path).write_text(yaml.safe_dump(config.model_dump(mode="json"), sort_keys=False))
 
 
+BASELINE_SECTIONS = {"policy": "skills", "labeler": "describer"}
+"""The baselines' own sections, and the SLHSP section each was read from before they existed."""
+
+
 def read_run_config(path: str | Path) -> Config:
-    """Read a configuration written by ``save_config``."""
-    return load_config(str(path))
+    """Read a configuration written by ``save_config``.
+
+    A run folder written before the baselines had their own sections (``policy``,
+    ``labeler``) gets them from the sections they were trained with (``skills``,
+    ``describer``), with a warning that says so.
+    """
+    values = _read_yaml(str(path))
+    missing = [new for new in BASELINE_SECTIONS if new not in values]
+    if missing and values.get("method", "slhsp") != "slhsp":
+        for new in missing:
+            old = dict(values.get(BASELINE_SECTIONS[new]) or {})
+            fields = (PolicyConfig if new == "policy" else DescriberConfig).model_fields
+            values[new] = {key: value for key, value in old.items() if key in fields}
+        warnings.warn(
+            f"{path}: written before the baselines' own config sections; its "
+            + ", ".join(f"{new} settings are read from {BASELINE_SECTIONS[new]}" for new in missing)
+            + " (what it was trained with)",
+            stacklevel=2,
+        )
+    try:
+        return Config.model_validate(values)
+    except ValidationError as error:
+        raise ConfigError(f"invalid configuration ({path}):\n{error}") from error
 
 
 def _read_yaml(preset_or_file: str) -> dict[str, Any]:
@@ -229,9 +283,14 @@ def _assign(values: dict[str, Any], dotted: str, value: Any) -> None:
     node = values
     parts = dotted.split(".")
     section: type[BaseModel] = Config
-    for part in parts[:-1]:
+    for depth, part in enumerate(parts[:-1]):
         field = section.model_fields.get(part)
         annotation = getattr(field, "annotation", None) if field else None
+        if get_origin(annotation) is dict:  # data.valid.valid_seen=PATH: the rest is one key
+            entries = node.get(part)
+            node[part] = dict(entries) if isinstance(entries, Mapping) else {}
+            node[part][".".join(parts[depth + 1 :])] = value
+            return
         if not (isinstance(annotation, type) and issubclass(annotation, BaseModel)):
             raise ConfigError(f"override {dotted!r}: {part!r} is not a config section")
         section = annotation

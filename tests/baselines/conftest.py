@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from slhsp.baselines import BASELINE_STAGES
+from slhsp.baselines.methods import STAGES as BASELINE_STAGES
 from slhsp.training.run import Spaces
 from slhsp.training.synthetic import SPACE, SPEC
 from tests.baselines.helpers import (

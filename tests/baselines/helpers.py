@@ -7,14 +7,14 @@ from pathlib import Path
 
 import torch
 
-from slhsp.baselines import train_baseline
+from slhsp.baselines.stages import train_baseline
 from slhsp.config import Config, load_config
 from slhsp.training.synthetic import SPACE, synthetic_episodes
 
 SYNTHETIC_TRAIN = synthetic_episodes(48, seed=0)
 SYNTHETIC_VALID = synthetic_episodes(12, seed=1)
 SYNTHETIC_OVERRIDES = [
-    "skills.epochs=15",
+    "policy.epochs=15",
     "separator.epochs=10",
     "describer.epochs=8",
     "describer.lr=0.005",

@@ -8,14 +8,23 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from slhsp.agent import MAX_SUBTASK_STEPS, STOPPED, SUBTASK_DONE, Prefix
-from slhsp.baselines import BASELINE_STAGES, FlatAgent, InstructionAgent, load_baseline
-from slhsp.baselines.agent import STOP_ACTION
+from slhsp.agent.lockstep import LockstepAgent
+from slhsp.agent.planners import GoalPlanner
+from slhsp.agent.policy import (
+    MAX_SUBTASK_STEPS,
+    STOP_ACTION,
+    STOPPED,
+    SUBTASK_DONE,
+    Policy,
+    Prefix,
+)
+from slhsp.baselines.agent import TextController, load_baseline
 from slhsp.baselines.examples import PolicyExample, stop_action
+from slhsp.baselines.methods import STAGES as BASELINE_STAGES
 from slhsp.baselines.teacher_forcing import conditioned_examples, predict_steps
 from slhsp.data.store import load_episodes
 from slhsp.envs.babyai import BabyAIEnv
-from slhsp.policy import Policy, load_policy
+from slhsp.methods import load_policy
 from slhsp.training.synthetic import SyntheticEnv
 from tests.baselines.helpers import STOP_SPACE, SYNTHETIC_TRAIN, SYNTHETIC_VALID
 
@@ -25,8 +34,9 @@ def test_each_baseline_is_a_policy_that_acts_in_lockstep_in_babyai(
     babyai_baselines: dict[str, Path], babyai_stores: tuple[Path, Path], method: str
 ) -> None:
     agent = load_policy(babyai_baselines[method])
-    assert isinstance(agent, Policy) and isinstance(agent, InstructionAgent)
-    assert isinstance(agent, FlatAgent) == (method == "seq2seq")
+    assert isinstance(agent, Policy) and isinstance(agent, LockstepAgent)
+    assert isinstance(agent.controller, TextController)
+    assert isinstance(agent.planner, GoalPlanner) == (method == "seq2seq")
     episodes = load_episodes(babyai_stores[1])[:4]
     envs = [BabyAIEnv() for _ in episodes]
     observations = [env.reset(e) for env, e in zip(envs, episodes, strict=True)]
@@ -95,7 +105,7 @@ def test_cached_steps_equal_a_full_pass_over_the_history_and_batches_do_not_mix(
 
     seen, taken = run(episodes)
     assert taken == [run([e])[1][0] for e in episodes]
-    text = agent._text_ids
+    text = agent.controller.texts
     examples = [
         PolicyExample(
             np.stack(obs), np.asarray(acts), np.full(len(acts), -1), ends=(len(acts) - 1,),
@@ -103,7 +113,7 @@ def test_cached_steps_equal_a_full_pass_over_the_history_and_batches_do_not_mix(
         )
         for obs, acts, e in zip(seen, taken, episodes, strict=True)
     ]  # fmt: skip
-    full = predict_steps(agent.policy, examples, agent.space, agent.device)
+    full = predict_steps(agent.controller.policy, examples, agent.space, agent.device)
     assert [a.tolist() for a, _ in full] == taken
 
 
@@ -140,7 +150,8 @@ def test_external_control_of_the_instruction_agent(synthetic_baselines: dict[str
     agent.stop(state, [2])
     actions, _ = agent.act(state, observations)
     assert actions[2] == -1 and state.reasons[2] == STOPPED and 2 not in state.rows
-    assert state.memory is not None and state.memory.shape[0] == len(state.rows)
+    assert state.controller.memory is not None
+    assert state.controller.memory.shape[0] == len(state.rows)
     assert len(state.plans[0]) == 2 or state.done[0]
 
 
@@ -167,13 +178,13 @@ def test_teacher_forcing_reads_the_chosen_instructions(
 def test_seq2seq_learns_to_take_the_environment_s_stop_action(stop_run: Path) -> None:
     agent = load_baseline(stop_run, "seq2seq")
     stop = stop_action(STOP_SPACE)
-    assert stop is not None and agent.stop_action == stop
+    assert stop is not None and agent.controller.stop_action == stop
     assert not any((e.actions == stop).any() for e in SYNTHETIC_TRAIN)  # the expert never stops
     figures = json.loads((stop_run / "metrics.json").read_text())["policy"]["valid"]
     assert figures["stop_at_end"] >= 90.0 and figures["stop_before_end"] <= 10.0
     episodes = SYNTHETIC_TRAIN[:16]
-    examples = conditioned_examples(episodes, agent._text_ids, None, stop)
-    at_end = [int(a[-1]) for a, _ in predict_steps(agent.policy, examples, agent.space, "cpu")]
+    examples = conditioned_examples(episodes, agent.controller.texts, None, stop)
+    at_end = [int(a[-1]) for a, _ in predict_steps(agent.controller.policy, examples, agent.space, "cpu")]
     state = agent.start([e.goal for e in episodes])
     taken = {}
     for t in range(max(len(e) for e in episodes) + 1):  # the expert's steps, then the policy's

@@ -10,8 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from slhsp.baselines import BASELINE_STAGES, load_baseline, train_baseline
-from slhsp.baselines.stages import PSEUDO_LABELS, policy_examples
+from slhsp.baselines.agent import load_baseline
+from slhsp.baselines.methods import STAGES as BASELINE_STAGES
+from slhsp.baselines.stages import PSEUDO_LABELS, policy_examples, train_baseline
 from slhsp.config import load_config, read_run_config
 from slhsp.training.run import RunError, Spaces
 from slhsp.training.stages import prepare_run

@@ -64,7 +64,7 @@ def test_evaluate_checks_the_navigator_and_oracle_options(run: Path) -> None:
     code, output = _evaluate(run, "--nav", "pose", "--subtasks")
     assert code == 2 and "the babyai environment has no navigator" in output
     code, output = _evaluate(run, "--nav", "nowhere", "--subtasks")
-    assert code == 2 and "unknown navigator 'nowhere'" in output
+    assert code == 2 and "the babyai environment has no navigator" in output
     code, output = _evaluate(run, "--oracle", "plan", "--subtasks")
     assert code == 2 and "whole tasks" in output
     options = EvaluationOptions("valid_unseen", nav="scene", oracles=("manipulation", "plan"))
@@ -95,7 +95,7 @@ def test_the_readme_python_example_gives_what_evaluate_gives(
     from slhsp.data.store import load_episodes
     from slhsp.envs.babyai import BabyAIEnv
     from slhsp.evaluation.online import run_tasks
-    from slhsp.policy import load_policy
+    from slhsp.methods import load_policy
 
     code, output = _evaluate(run, "--online", "--tag", "example")
     assert code == 0, output

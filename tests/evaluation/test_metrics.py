@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import pytest
 
+from slhsp.data.matching import ActionMatch, exact_match_metrics
 from slhsp.evaluation.metrics import (
-    ActionMatch,
     SubtaskOutcome,
     TaskOutcome,
-    exact_match_metrics,
     path_length_weight,
     subtask_metrics,
     task_metrics,

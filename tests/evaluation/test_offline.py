@@ -8,16 +8,13 @@ import numpy as np
 import pytest
 
 from slhsp.agent import HierarchicalAgent
+from slhsp.agent.instructions import check_source
+from slhsp.agent.teacher_forcing import slhsp_teacher_forced
 from slhsp.data.episode import Episode, Subtask
+from slhsp.data.matching import action_matches, step_matches
 from slhsp.envs.babyai import ACTION_SPACE
-from slhsp.evaluation.offline import (
-    action_matches,
-    evaluate_offline,
-    policy_teacher_forced,
-    step_matches,
-)
+from slhsp.evaluation.offline import evaluate_offline, policy_teacher_forced
 from slhsp.evaluation.scripted import ExpertPolicy, RandomPolicy
-from slhsp.evaluation.teacher_forcing import check_source, slhsp_teacher_forced
 from slhsp.training.run import load_models
 from slhsp.training.validation import greedy_actions
 from tests.training.fixtures import TrainedRun

@@ -66,5 +66,5 @@ def test_bad_jobs_and_sources_fail_clearly() -> None:
         OnlineJob("tasks", batch_size=0)
     with pytest.raises(ValueError, match="store or episodes"):
         EpisodeSource().load()
-    with pytest.raises(ValueError, match="no online environment"):
+    with pytest.raises(ValueError, match="unknown environment"):
         EnvironmentSpec("atari")

@@ -9,8 +9,9 @@ import pytest
 from typer.testing import CliRunner
 
 from slhsp.cli import app
+from slhsp.envs.babyai.spec import BabyAIData
 from slhsp.experiments import demo
-from slhsp.experiments.setup import BabyAIData, Setup
+from slhsp.experiments.setup import Setup
 
 SMALL = BabyAIData(level="MiniBossLevel", train_episodes=20, valid_episodes=6)
 
@@ -19,7 +20,7 @@ def small_setup(out: Path, workers: int | None = None, progress: bool = True) ->
     """The demo's setup with the tiny preset and a few demonstrations."""
     return Setup(
         env="babyai", preset="tiny", seeds=1, out=out, workers=1, data_dir=out / "data",
-        babyai=SMALL, progress=False, root_dir=out,
+        data_settings=SMALL.settings(), progress=False, root_dir=out,
     )  # fmt: skip
 
 

@@ -27,7 +27,7 @@ def faked(monkeypatch: pytest.MonkeyPatch) -> dict[str, list[str]]:
     monkeypatch.setattr(sweep, "missing_stores", lambda setup: [])
     monkeypatch.setattr(
         sweep, "missing_stages",
-        lambda run_dir, stages: [] if run_dir.name == TRAINED.name else list(stages),
+        lambda run_dir, method, stages: [] if run_dir.name == TRAINED.name else list(stages),
     )  # fmt: skip
     monkeypatch.setattr(
         sweep, "_train",

@@ -7,19 +7,7 @@
   trajectories, a labeler trained on the annotated subset names the segments, and
   seq2seq2seq's policy and describer learn from real plus pseudo labels.
 
-``train_baseline(config, run_dir)`` trains ``config.method`` into a run folder laid out as
-SLHSP's (``stages.py``); ``load_baseline(run_dir, method)`` gives its agent, which satisfies
-``slhsp.policy.Policy`` (``agent.py``).
+Their ``Method`` records are in ``methods.py``; ``stages.py`` trains them into a run folder laid
+out as SLHSP's; ``agent.py`` gives their agents: the lockstep agent with the text-conditioned
+policy as its controller.
 """
-
-from slhsp.baselines.agent import FlatAgent, InstructionAgent, InstructionState, load_baseline
-from slhsp.baselines.stages import BASELINE_STAGES, train_baseline
-
-__all__ = [
-    "BASELINE_STAGES",
-    "FlatAgent",
-    "InstructionAgent",
-    "InstructionState",
-    "load_baseline",
-    "train_baseline",
-]

@@ -1,21 +1,15 @@
-"""The baselines' agents: SLHSP's lockstep agent with a text-conditioned low-level policy.
+"""The baselines' agents: the lockstep agent with a text-conditioned policy as its controller.
 
-``InstructionAgent`` (seq2seq2seq and the pseudo-label baseline) is
-:class:`~slhsp.agent.HierarchicalAgent` with the skill prior and skill decoder replaced by the
-instruction-conditioned policy (``network.py``): the describer writes the plan, the policy
-acts greedily from the current instruction's encoded tokens and the whole history, and the
-separator ends each subtask exactly as in SLHSP. Planning, separator, external control
-(``stop``, ``end_subtask``, ``force_instruction``, forced actions) and the batched bookkeeping
-are SLHSP's; this module supplies the low-level parts: the decoder step with its key/value
-caches, the expert prefix, the conditioning of each episode and the compaction of finished
-ones.
-
-``FlatAgent`` (seq2seq) conditions every step on the goal and has no plan and no separator:
-an episode runs until the policy takes the environment's Stop action (ALFRED; on BabyAI the
-environment ends it) or the caller stops it. In low-level mode (subtask evaluation,
-``start(goals, instructions=...)``) it still reads the goal, not the instruction (it never saw
-instructions), and its subtask ends only at ``max_subtask_steps`` or when the caller stops it
-(the environment's subtask check).
+- seq2seq2seq and the pseudo-label baseline: SLHSP's describer plans, the
+  instruction-conditioned policy (``network.py``) acts greedily from the current instruction's
+  encoded tokens and the whole history, and the separator ends each subtask exactly as in
+  SLHSP. The only difference to SLHSP's agent is the controller.
+- seq2seq: every step reads the goal (:class:`~slhsp.agent.planners.GoalPlanner`); no plan and
+  no separator: an episode runs until the policy takes the environment's Stop action (ALFRED;
+  on BabyAI the environment ends it) or the caller stops it. In low-level mode (subtask
+  evaluation, ``start(goals, instructions=...)``) it still reads the goal, not the instruction
+  (it never saw instructions), and its subtask ends only at ``max_subtask_steps`` or when the
+  caller stops it (the environment's subtask check).
 
 Both take the environment's Stop action as the end of the episode (reason ``stop_action``).
 """
@@ -23,288 +17,194 @@ Both take the environment's Stop action as the end of the episode (reason ``stop
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 import torch
 from torch import Tensor
 
-from slhsp.agent import AgentState, HierarchicalAgent, Prefix
+from slhsp.agent.instructions import check_source, subtask_texts
+from slhsp.agent.lockstep import LockstepAgent
+from slhsp.agent.parts import ControllerRows, NoTerminator, PrefixBatch, Terminator
+from slhsp.agent.planners import DescriberPlanner, GoalPlanner
+from slhsp.agent.policy import Predictions, TeacherForced
+from slhsp.agent.separator import SeparatorTerminator
+from slhsp.agent.texts import TextIds
 from slhsp.baselines.examples import stop_action
 from slhsp.baselines.network import TextConditionedPolicy, build_policy
-from slhsp.baselines.stages import BASELINE_STAGES, POLICY
 from slhsp.baselines.teacher_forcing import teacher_forced_predictions
 from slhsp.config import AgentConfig
 from slhsp.data.episode import NO_ARGUMENT, Episode
-from slhsp.data.text import encode_texts
-from slhsp.evaluation.teacher_forcing import Predictions, check_source, subtask_texts
+from slhsp.envs.base import ActionSpace
+from slhsp.models.describer import Describer
 from slhsp.models.observation import previous_actions
-from slhsp.training.examples import StepsExample, collate_steps, collate_text, segment_ids
+from slhsp.training.examples import collate_text
 from slhsp.training.run import RunModels, load_models, require_stage
 from slhsp.training.trainer import load_weights
 
-STOP_ACTION = "stop_action"
+POLICY = "policy"
 
 
 @dataclass
-class InstructionState(AgentState):
-    """``AgentState`` plus the encoded text each running episode follows (one row each)."""
+class TextRows(ControllerRows):
+    """The policy's caches, previous action and encoded text of each running episode."""
 
     memory: Tensor | None = None  # [R, L, D] token features of the current text
     memory_mask: Tensor | None = None  # [R, L] real tokens
 
 
-class InstructionAgent(HierarchicalAgent):
-    """Describer -> instruction-conditioned policy; the separator ends subtasks."""
+class TextController:
+    """An instruction-conditioned policy (``reads_goal``: the flat policy, conditioned on the
+    goal whatever the instruction)."""
 
     def __init__(
         self,
-        models: RunModels,
         policy: TextConditionedPolicy,
-        config: AgentConfig | None = None,
-        device: str | torch.device = "cpu",
-        seed: int = 0,
+        texts: TextIds,
+        reads_goal: bool,
+        space: ActionSpace,
+        describer: Describer | None = None,
     ) -> None:
-        if models.separator is None and not self._plans_itself:
-            raise ValueError("this agent needs the run's trained separator")
-        # HierarchicalAgent asks for the skill networks: the policy stands in for them there
-        separator = models.separator if models.separator is not None else policy
-        stand_in = replace(models, separator=separator, skills=policy, prior=policy)
-        super().__init__(stand_in, config, device, seed)  # type: ignore[arg-type]
-        self.models = models
-        self.policy = policy.to(self.device).eval()
-        self.stop_action = stop_action(self.space)
-        self.text_length = models.config.model.max_text_tokens
-        self._token_cache: dict[str, tuple[int, ...]] = {}
+        self.policy = policy.to(texts.device).eval()
+        self.texts = texts
+        self.reads_goal = reads_goal
+        self.describer = describer  # the "describer" source of teacher forcing
+        self.start_token = policy.actions.start
+        self.space = space
+        self.stop_action = stop_action(space)
 
-    # ---- starting ---------------------------------------------------------------------------
-
-    _state_type = InstructionState
-
-    def _start_networks(
-        self,
-        state: AgentState,
-        prefixes: list[Prefix | None],
-        instructions: Sequence[str] | None,
-    ) -> None:
-        """Fresh caches, start tokens and empty text memory, then the expert prefixes fed."""
-        assert isinstance(state, InstructionState)
-        count = len(state.goals)
-        if self.models.separator is not None:
-            state.separator_caches = self.models.separator.start(*self._text(state.goals))
-        state.decoder_caches = self.policy.decoder.new_caches()
-        state.previous_action = torch.full((count,), self.policy.actions.start, device=self.device)
-        state.previous_argument = torch.full((count,), NO_ARGUMENT, device=self.device)
-        state.memory = torch.zeros(count, self.text_length, self.policy.d_model, device=self.device)
-        state.memory_mask = torch.zeros(
-            count, self.text_length, dtype=torch.bool, device=self.device
+    def start(self, goals: Sequence[str]) -> TextRows:
+        """Fresh caches, the start token and an empty text memory."""
+        count, device, width = len(goals), self.texts.device, self.texts.max_tokens
+        return TextRows(
+            caches=self.policy.decoder.new_caches(),
+            previous_action=torch.full((count,), self.start_token, device=device),
+            previous_argument=torch.full((count,), NO_ARGUMENT, device=device),
+            memory=torch.zeros(count, width, self.policy.d_model, device=device),
+            memory_mask=torch.zeros(count, width, dtype=torch.bool, device=device),
         )
-        if any(p is not None and len(p) for p in prefixes):
-            self._feed_history(state, prefixes, instructions)
 
-    def _segment_text(self, state: AgentState, i: int, j: int, current: str | None) -> str:
-        """The text conditioning segment ``j`` of episode ``i``'s expert prefix."""
-        done = state.plans[i]  # the prefix's subtasks (the current instruction comes later)
-        return done[j] if j < len(done) else current or ""
-
-    def _conditioning(self, state: AgentState, i: int) -> str:
-        """The text episode ``i`` follows now."""
-        return state.instructions[i] or ""
-
-    def _feed_history(
-        self,
-        state: InstructionState,
-        prefixes: list[Prefix | None],
-        instructions: Sequence[str] | None,
-    ) -> None:
-        """Run the expert prefixes through the decoder (and separator) caches in one pass."""
-        shape = tuple(self.models.spaces.observation.shape)
-        blank = StepsExample(np.zeros((1, *shape)), np.zeros(1, np.int64), np.full(1, NO_ARGUMENT))
-        examples, segments, texts, lengths = [], [], [], []
-        for i, prefix in enumerate(prefixes):
-            current = instructions[i] if instructions is not None else None
-            if prefix is None or len(prefix) == 0:  # one padded step, hidden by the mask
-                examples.append(blank)
-                segments.append(torch.zeros(1, dtype=torch.long))
-                texts.append([""])
-                lengths.append(0)
-                continue
-            ends = prefix.ends or (len(prefix) - 1,)
-            examples.append(StepsExample(prefix.observations, prefix.actions, prefix.arguments))
-            segments.append(torch.from_numpy(segment_ids(ends, len(prefix))))
-            texts.append([self._segment_text(state, i, j, current) for j in range(len(ends))])
-            lengths.append(len(prefix))
-        batch = {k: v.to(self.device) for k, v in collate_steps(examples).items()}
-        has = torch.as_tensor(lengths, device=self.device) > 0
-        valid = batch["step_valid"] & has[:, None]
-        segs = torch.nn.utils.rnn.pad_sequence(segments, batch_first=True, padding_value=-1)
-        segs = torch.where(valid, segs.to(self.device), -1)
+    def feed(self, rows: ControllerRows, goals: Sequence[str], prefix: PrefixBatch) -> None:
+        """Run the prefixes through the decoder, each segment reading its own text."""
+        texts = prefix.texts
+        if self.reads_goal:
+            texts = [[goal] * len(row) for goal, row in zip(goals, texts, strict=True)]
         text, text_mask = self._segment_tokens(texts)
-        memory, memory_mask = self.policy.segment_memory(text, text_mask, segs)
-        actions, arguments = batch["actions"], batch["arguments"]
-        previous, previous_args = previous_actions(actions, arguments, self.policy.actions.start)
-        inputs = self.policy.step_inputs(batch["observations"], previous, previous_args)
-        positions = torch.arange(actions.shape[1], device=self.device).expand_as(actions)
-        self.policy(inputs, positions, valid, memory, memory_mask, state.decoder_caches)
-        if self.models.separator is not None:
-            self.models.separator.extend(
-                batch["observations"], actions, arguments, positions, valid, state.separator_caches
-            )
-        last = (torch.as_tensor(lengths, device=self.device) - 1).clamp(min=0)
-        rows = torch.arange(len(lengths), device=self.device)
-        assert state.previous_action is not None and state.previous_argument is not None
-        state.previous_action = torch.where(has, actions[rows, last], state.previous_action)
-        state.previous_argument = torch.where(has, arguments[rows, last], state.previous_argument)
-        state.steps[:] = lengths
+        memory, memory_mask = self.policy.segment_memory(text, text_mask, prefix.segments)
+        previous, previous_args = previous_actions(
+            prefix.actions, prefix.arguments, self.policy.actions.start
+        )
+        inputs = self.policy.step_inputs(prefix.observations, previous, previous_args)
+        self.policy(inputs, prefix.positions, prefix.valid, memory, memory_mask, rows.caches)
 
     def _segment_tokens(self, texts: list[list[str]]) -> tuple[Tensor, Tensor]:
         """Token ids [B, J, L] of each episode's segment texts, and their mask."""
         count = max(len(row) for row in texts)
         flat = [row[j] if j < len(row) else None for row in texts for j in range(count)]
-        ids, _ = collate_text([self._text_ids(t) if t is not None else () for t in flat])
-        ids = ids.view(len(texts), count, -1).to(self.device)
+        ids, _ = collate_text([self.texts(t) if t is not None else () for t in flat])
+        ids = ids.view(len(texts), count, -1).to(self.texts.device)
         return ids, ids != 0
 
-    # ---- acting -----------------------------------------------------------------------------
+    def condition(
+        self, rows: ControllerRows, which: Tensor, goals: list[str], instructions: list[str]
+    ) -> None:
+        """Encode the text each of these rows follows now into its memory."""
+        assert isinstance(rows, TextRows)
+        assert rows.memory is not None and rows.memory_mask is not None
+        ids, mask = self.texts.batch(goals if self.reads_goal else instructions)
+        encoded = self.policy.encode_texts(ids, mask)
+        width = ids.shape[1]
+        rows.memory[which] = 0.0
+        rows.memory[which, :width] = encoded
+        rows.memory_mask[which] = False
+        rows.memory_mask[which, :width] = mask
 
-    def act(
-        self,
-        state: AgentState,
-        observations: Sequence[np.ndarray | None] | np.ndarray,
-        forced_actions: Sequence[int] | None = None,
-        forced_arguments: Sequence[int] | None = None,
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Actions [B] and arguments [B] (-1 for done episodes); Stop ends an episode."""
-        actions, arguments = super().act(state, observations, forced_actions, forced_arguments)
-        if self.stop_action is not None:
-            for i in np.flatnonzero(actions == self.stop_action):
-                if not state.done[i]:
-                    self._finish(state, int(i), STOP_ACTION)
-        return actions, arguments
-
-    def _step_logits(
-        self, state: AgentState, observations: Tensor, positions: Tensor
+    def step(
+        self, rows: ControllerRows, observations: Tensor, positions: Tensor
     ) -> tuple[Tensor, Tensor | None]:
         """Action and argument logits of one step, from the text each episode follows."""
-        assert isinstance(state, InstructionState)
-        assert state.memory is not None and state.memory_mask is not None
-        assert state.previous_action is not None and state.previous_argument is not None
+        assert isinstance(rows, TextRows)
+        assert rows.memory is not None and rows.memory_mask is not None
+        assert rows.previous_action is not None and rows.previous_argument is not None
         inputs = self.policy.step_inputs(
-            observations, state.previous_action[:, None], state.previous_argument[:, None]
+            observations, rows.previous_action[:, None], rows.previous_argument[:, None]
         )
-        valid = torch.ones(len(state.rows), 1, dtype=torch.bool, device=self.device)
+        valid = torch.ones(positions.shape[0], 1, dtype=torch.bool, device=positions.device)
         return self.policy(
-            inputs, positions, valid, state.memory, state.memory_mask[:, None, :],
-            state.decoder_caches,
-        )  # fmt: skip
+            inputs, positions, valid, rows.memory, rows.memory_mask[:, None, :], rows.caches
+        )
 
-    # ---- internals --------------------------------------------------------------------------
-
-    def _set_skills(self, state: AgentState, episodes: Sequence[int]) -> None:
-        """Encode the text each of these episodes follows now into its memory row."""
-        assert isinstance(state, InstructionState)
-        assert state.memory is not None and state.memory_mask is not None
-        where = {i: row for row, i in enumerate(state.rows)}
-        chosen = [i for i in episodes if i in where]
-        if not chosen:
-            return
-        with torch.inference_mode():
-            ids, mask = self._text([self._conditioning(state, i) for i in chosen])
-            encoded = self.policy.encode_texts(ids, mask)
-            rows = torch.as_tensor([where[i] for i in chosen], device=self.device)
-            width = ids.shape[1]
-            state.memory[rows] = 0.0
-            state.memory[rows, :width] = encoded
-            state.memory_mask[rows] = False
-            state.memory_mask[rows, :width] = mask
-
-    def _compact(self, state: AgentState) -> None:
-        """Drop finished episodes from the batched caches and memories."""
-        assert isinstance(state, InstructionState)
-        keep = [row for row, i in enumerate(state.rows) if not state.done[i]]
-        if len(keep) == len(state.rows):
-            return
-        index = torch.as_tensor(keep, dtype=torch.long, device=self.device)
-        for cache in (*state.decoder_caches, *state.separator_caches):
-            cache.select(index)
-        for name in ("memory", "memory_mask", "previous_action", "previous_argument"):
-            value = getattr(state, name)
-            assert value is not None
-            setattr(state, name, value.index_select(0, index))
-        state.rows = [state.rows[row] for row in keep]
-
-    def _text_ids(self, text: str) -> tuple[int, ...]:
-        ids = self._token_cache.get(text)
-        if ids is None:
-            ids = tuple(encode_texts(self.models.tokenizer, [text], self.text_length)[0])
-            self._token_cache[text] = ids
-        return ids
-
-    # ---- offline ----------------------------------------------------------------------------
-
-    def teacher_forced(
-        self, episodes: Sequence[Episode], instructions: str = "plan"
-    ) -> Predictions:
+    def teacher_forced(self, episodes: Sequence[Episode], instructions: str) -> Predictions:
         """Predicted (actions [T], arguments [T]) per episode given the expert history.
 
         Each ground-truth subtask reads its plan text, its human instruction or the describer's
-        prediction (``instructions``); where the describer ended the plan the actions are -1.
+        prediction (``instructions``; where the describer ended the plan the actions are -1);
+        the flat policy reads the goal at every step (``instructions`` is checked but has
+        nothing to choose).
         """
-        texts = subtask_texts(episodes, instructions, self.models.describer)
+        if self.reads_goal:
+            check_source(instructions)
+            texts = None
+        else:
+            texts = subtask_texts(episodes, instructions, self.describer)
         return teacher_forced_predictions(
-            self.policy, episodes, self._text_ids, texts, self.space, self.device
+            self.policy, episodes, self.texts, texts, self.space, self.texts.device
         )
 
 
-class FlatAgent(InstructionAgent):
-    """seq2seq: every step reads the goal; no plan, no separator."""
+def baseline_agent(
+    models: RunModels,
+    policy: TextConditionedPolicy,
+    flat: bool,
+    config: AgentConfig | None = None,
+    device: str | torch.device = "cpu",
+) -> LockstepAgent:
+    """The agent of a baseline: flat (seq2seq) or describer + policy + separator."""
+    config = config or models.config.agent
+    device = torch.device(device)
+    texts = TextIds(models.tokenizer, models.config.model.max_text_tokens, device)
+    controller = TextController(policy, texts, flat, models.spaces.action, models.describer)
+    terminator: Terminator = NoTerminator()
+    if not flat:
+        if models.separator is None:
+            raise ValueError("this agent needs the run's trained separator")
+        terminator = SeparatorTerminator(models.separator, texts)
+    planner = (
+        GoalPlanner()
+        if flat
+        else DescriberPlanner(models.describer, config.max_subtasks)
+        if models.describer is not None
+        else None
+    )
+    chosen = config.boundary_threshold
+    threshold = chosen if chosen is not None else models.boundary_threshold
+    return LockstepAgent(
+        planner, controller, terminator, models.spaces.action, models.spaces.observation,
+        config, threshold, device,
+    )  # fmt: skip
 
-    @property
-    def _plans_itself(self) -> bool:
-        return True
 
-    def _segment_text(self, state: AgentState, i: int, j: int, current: str | None) -> str:
-        return state.goals[i]
+def load_policy_network(run_dir: Path, models: RunModels, needed_by: str) -> TextConditionedPolicy:
+    """A baseline run's trained text-conditioned policy."""
+    spaces = models.spaces
+    policy = build_policy(
+        spaces.observation, spaces.action, len(models.tokenizer), models.config.model
+    )
+    load_weights(policy, require_stage(Path(run_dir), POLICY, needed_by))
+    return policy
 
-    def _conditioning(self, state: AgentState, i: int) -> str:
-        return state.goals[i]
 
-    def plan(self, state: AgentState) -> list[str | None]:
-        """The goal is the one "instruction" of a flat policy (given at the first step)."""
-        fresh = [i for i in state.running if state.needs_instruction[i]]
-        for i in fresh:
-            state.plans[i].append(state.goals[i])
-            state.instructions[i] = state.goals[i]
-            state.needs_instruction[i] = False
-        if fresh:
-            self._set_skills(state, fresh)
-        return list(state.instructions)
-
-    def _separate(
-        self,
-        state: AgentState,
-        observations: Sequence[np.ndarray | None] | np.ndarray,
-        actions: Tensor,
-        arguments: Tensor,
-    ) -> np.ndarray:
-        return np.zeros(len(state.rows), dtype=np.float32)  # no subtask ends from within
-
-    def _end(self, state: AgentState, i: int, reason: str) -> None:
-        if state.low_level:  # a subtask evaluation ends at max_subtask_steps or from outside
-            super()._end(state, i, reason)
-        else:  # the whole episode is one "subtask": it ends at Stop or from outside
-            state.subtask_steps[i] = 0
-
-    def teacher_forced(
-        self, episodes: Sequence[Episode], instructions: str = "plan"
-    ) -> Predictions:
-        """Predicted (actions [T], arguments [T]) per episode; every step reads the goal
-        (``instructions`` is checked but has nothing to choose: seq2seq reads no instruction)."""
-        check_source(instructions)
-        return teacher_forced_predictions(
-            self.policy, episodes, self._text_ids, None, self.space, self.device
-        )
+def policy_predictor(run_dir: str | Path, sources: Sequence[str]) -> TeacherForced:
+    """A baseline's teacher-forced predictor from its policy alone (and its describer when
+    ``sources`` has "describer"), on the CPU."""
+    models = load_models(run_dir, "cpu", ())
+    flat = models.config.method == "seq2seq"
+    if "describer" in sources and not flat:
+        models = load_models(run_dir, "cpu", ("describer",))
+    policy = load_policy_network(Path(run_dir), models, "offline v_exact")
+    texts = TextIds(models.tokenizer, models.config.model.max_text_tokens, torch.device("cpu"))
+    controller = TextController(policy, texts, flat, models.spaces.action, models.describer)
+    return controller.teacher_forced
 
 
 def load_baseline(
@@ -313,21 +213,17 @@ def load_baseline(
     device: str | torch.device = "cpu",
     config: AgentConfig | None = None,
     with_planner: bool = True,
-) -> InstructionAgent:
+) -> LockstepAgent:
     """The agent of a trained baseline run (``with_planner=False``: no describer: low level)."""
-    if method not in BASELINE_STAGES:
-        raise ValueError(f"unknown baseline {method!r}; baselines: {', '.join(BASELINE_STAGES)}")
-    if method == "seq2seq":
+    flat = method == "seq2seq"
+    if method not in ("seq2seq", "seq2seq2seq", "pseudo_label"):
+        raise ValueError(f"unknown baseline {method!r}")
+    if flat:
         stages: tuple[str, ...] = ()
     else:
         stages = ("separator", "describer") if with_planner else ("separator",)
     models = load_models(run_dir, device, stages)
     if models.config.method != method:
         raise ValueError(f"{run_dir}: trained with method {models.config.method!r}, not {method!r}")
-    spaces = models.spaces
-    policy = build_policy(
-        spaces.observation, spaces.action, len(models.tokenizer), models.config.model
-    )
-    load_weights(policy, require_stage(Path(run_dir), POLICY, "loading the run"))
-    agent_class = FlatAgent if method == "seq2seq" else InstructionAgent
-    return agent_class(models, policy, config, device)
+    policy = load_policy_network(Path(run_dir), models, "loading the run")
+    return baseline_agent(models, policy, flat, config, device)

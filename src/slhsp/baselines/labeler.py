@@ -76,7 +76,7 @@ class Labeler(nn.Module):
     @classmethod
     def for_run(cls, config: Config, spaces: Spaces, tokenizer: PreTrainedTokenizerBase) -> Labeler:
         """An untrained labeler with the describer section's T5 sizes and the run's tokenizer."""
-        scratch = config.describer.model_copy(update={"pretrained": None})
+        scratch = config.labeler.model_copy(update={"pretrained": None})
         text = Describer.build(scratch, tokenizer)
         steps = StepEmbedding(spaces.observation, spaces.action, scratch.d_model)
         return cls(text, steps, scratch.max_new_tokens)

@@ -21,11 +21,11 @@ finished. Stages, in order:
   trajectories outside the ann subset, ``pseudo_labels.json``; the ann subset keeps its real
   segments and instructions) -> ``policy`` and ``describer`` on real + pseudo labels.
 
-Sizes and optimisation come from the SLHSP sections: the policy is sized by ``model`` (the
-skill decoder's sizes) and optimised by ``skills`` (it plays the skill decoder's part; with
-``skills.one_per_trajectory`` each trajectory is one example per epoch whose annotations are
-drawn in turn, see ``examples.py``); the labeler is a T5 sized and optimised by
-``describer``.
+Sizes and optimisation: the policy is sized by ``model`` (the skill decoder's sizes) and
+optimised by its own ``policy`` section (the presets give it the ``skills`` settings: it plays
+the skill decoder's part; with ``policy.one_per_trajectory`` each trajectory is one example per
+epoch whose annotations are drawn in turn, see ``examples.py``); the labeler is a T5 sized and
+optimised by the ``labeler`` section (the presets: the describer's).
 """
 
 from __future__ import annotations
@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from slhsp.agent.instructions import subtask_texts
 from slhsp.baselines.examples import (
     PolicyExample,
     collate_policy,
@@ -48,16 +49,16 @@ from slhsp.baselines.examples import (
     stop_action,
 )
 from slhsp.baselines.labeler import Labeler, LabelExample, collate_labels, segment_example
+from slhsp.baselines.methods import LABELER, LABELS, POLICY, STAGES
 from slhsp.baselines.network import TextConditionedPolicy, build_policy
 from slhsp.baselines.teacher_forcing import (
-    exact_figures,
+    exact_metrics,
     stop_accuracy,
     teacher_forced_predictions,
 )
 from slhsp.config import Config
 from slhsp.data.episode import Episode, subtasks_from_ends
 from slhsp.data.text import normalize_text
-from slhsp.evaluation.teacher_forcing import subtask_texts
 from slhsp.training import distributed
 from slhsp.training.examples import map_batches, step_units
 from slhsp.training.run import (
@@ -69,13 +70,13 @@ from slhsp.training.run import (
     require_stage,
     write_json,
 )
-from slhsp.training.stages import (  # _finished, _record: SLHSP's stage bookkeeping
+from slhsp.training.stages import (
     Run,
     StageJob,
-    _finished,
-    _record,
     describer_stage,
+    finished,
     prepare_run,
+    record_stage,
     seed_initialisation,
     segment_stage,
     separator_stage,
@@ -83,14 +84,8 @@ from slhsp.training.stages import (  # _finished, _record: SLHSP's stage bookkee
 )
 from slhsp.training.trainer import load_weights
 
-POLICY, LABELER, LABELS = "policy", "labeler", "labels"
 PSEUDO_LABELS = "pseudo_labels.json"
 PSEUDO_KIND = "pseudo"
-BASELINE_STAGES: dict[str, tuple[str, ...]] = {
-    "seq2seq": (POLICY,),
-    "seq2seq2seq": ("separator", POLICY, "describer"),
-    "pseudo_label": ("separator", "segment", LABELER, LABELS, POLICY, "describer"),
-}
 EVAL_BATCH = 32
 LABEL_BATCH = 64
 
@@ -116,10 +111,10 @@ def train_baseline(
     ``train``/``valid``/``spaces`` replace ``data.train``, ``data.valid`` and the environment's
     spaces (tests pass episodes directly), as for ``training.stages.run_stages``.
     """
-    order = BASELINE_STAGES.get(config.method)
+    order = STAGES.get(config.method)
     if order is None:
         raise ValueError(
-            f"method {config.method!r} is not a baseline; baselines: {', '.join(BASELINE_STAGES)}"
+            f"method {config.method!r} is not a baseline; baselines: {', '.join(STAGES)}"
         )
     wanted = order if stages is None else tuple(stages)
     unknown = [s for s in wanted if s not in order]
@@ -161,21 +156,21 @@ def _train_stage(
     run: Run,
     stage: str,
     job_of: Callable[[Run], StageJob],
-    figures_of: Callable[[Any, list[Episode]], dict[str, Any]],
+    metrics_of: Callable[[Any, list[Episode]], dict[str, Any]],
     extra: Callable[[list[Any]], dict[str, Any]],
 ) -> None:
-    """Fit a stage (unless finished), then store its figures on each validation split."""
-    if _finished(run, stage):
+    """Fit a stage (unless finished), then store its metrics on each validation split."""
+    if finished(run, stage):
         return
     started = time.perf_counter()
     job = job_of(run)
     job.fit(run)
     model = job.model.to(run.device).eval()
-    figures: dict[str, Any] = {}
+    metrics: dict[str, Any] = {}
     if run.ctx.is_main:
-        figures = {name: figures_of(model, eps) for name, eps in run.valid().items() if eps}
-    figures.update(extra(job.dataset))
-    _record(run, stage, started, figures)
+        metrics = {name: metrics_of(model, eps) for name, eps in run.valid().items() if eps}
+    metrics.update(extra(job.dataset))
+    record_stage(run, stage, started, metrics)
 
 
 def _own_loss(model: Any, batch: dict[str, torch.Tensor]) -> Any:
@@ -188,7 +183,7 @@ def _own_loss(model: Any, batch: dict[str, torch.Tensor]) -> Any:
 def policy_examples(run: Run) -> list[PolicyExample]:
     """The policy's training data for the run's method (see the module docstring)."""
     cfg = run.config
-    one = cfg.skills.one_per_trajectory
+    one = cfg.policy.one_per_trajectory
     if cfg.method == "seq2seq":
         return goal_examples(run.train, run.text_ids, one, stop_action(run.spaces.action))
     episodes = run.split.annotated(run.train)
@@ -205,7 +200,7 @@ def policy_job(run: Run) -> StageJob:
     examples = policy_examples(run)
     seed_initialisation(run, POLICY)
     model = build_policy(run.spaces.observation, run.spaces.action, run.vocab_size, cfg.model)
-    return StageJob(POLICY, model, _own_loss, examples, collate_policy, cfg.skills, step_units)
+    return StageJob(POLICY, model, _own_loss, examples, collate_policy, cfg.policy, step_units)
 
 
 def policy_stage(run: Run) -> None:
@@ -215,7 +210,7 @@ def policy_stage(run: Run) -> None:
         run,
         POLICY,
         policy_job,
-        lambda policy, eps: policy_figures(run, policy, eps, flat),
+        lambda policy, eps: policy_metrics(run, policy, eps, flat),
         lambda examples: {
             "train_examples": len(examples),
             "train_segments": int(sum(len(e.ends) for e in examples)),
@@ -224,7 +219,7 @@ def policy_stage(run: Run) -> None:
     )
 
 
-def policy_figures(
+def policy_metrics(
     run: Run, policy: TextConditionedPolicy, episodes: list[Episode], flat: bool
 ) -> dict[str, Any]:
     """``v_exact`` conditioned on the goal (flat) or on each subtask's plan / human text."""
@@ -234,15 +229,15 @@ def policy_figures(
         predictions = teacher_forced_predictions(
             policy, episodes, run.text_ids, texts, space, run.device, EVAL_BATCH
         )
-        return exact_figures(episodes, predictions)
+        return exact_metrics(episodes, predictions)
 
     if not flat:
         return {source: exact(subtask_texts(episodes, source)) for source in ("plan", "human")}
-    figures: dict[str, Any] = {"goal": exact(None)}
+    metrics: dict[str, Any] = {"goal": exact(None)}
     stop = stop_action(space)
     if stop is not None:
-        figures.update(stop_accuracy(policy, episodes, run.text_ids, stop, space, run.device))
-    return figures
+        metrics.update(stop_accuracy(policy, episodes, run.text_ids, stop, space, run.device))
+    return metrics
 
 
 # ---- labeler ---------------------------------------------------------------------------------
@@ -272,7 +267,7 @@ def labeler_job(run: Run) -> StageJob:
         _own_loss,
         label_examples(run, labeler, annotated),
         collate_labels,
-        run.config.describer,
+        run.config.labeler,
         _target_tokens,
     )
 
@@ -287,22 +282,22 @@ def labeler_stage(run: Run) -> None:
         run,
         LABELER,
         labeler_job,
-        lambda labeler, eps: labeler_figures(run, labeler, eps),
+        lambda labeler, eps: labeler_metrics(run, labeler, eps),
         lambda examples: {"train_segments": len(examples)},
     )
 
 
-def labeler_figures(run: Run, labeler: Labeler, episodes: list[Episode]) -> dict[str, float]:
+def labeler_metrics(run: Run, labeler: Labeler, episodes: list[Episode]) -> dict[str, float]:
     """Exact match (normalised text) of greedy labels with the true plan texts, by kind."""
     examples = label_examples(run, labeler, episodes)
     predicted = _label(run, labeler, examples, None)
     truth = [(normalize_text(s.plan_text or ""), s.kind) for e in episodes for s in e.subtasks]
     right = [normalize_text(p) == t for p, (t, _) in zip(predicted, truth, strict=True)]
-    figures = {"exact_match": float(np.mean(right)), "segments": float(len(right))}
+    metrics = {"exact_match": float(np.mean(right)), "segments": float(len(right))}
     for kind in sorted({k for _, k in truth}):
         hits = [r for r, (_, k) in zip(right, truth, strict=True) if k == kind]
-        figures[f"exact_match/{kind}"] = float(np.mean(hits))
-    return figures
+        metrics[f"exact_match/{kind}"] = float(np.mean(hits))
+    return metrics
 
 
 def _label(
@@ -325,10 +320,10 @@ def _label(
 
 def labels_stage(run: Run) -> None:
     """Label every predicted segment of the trajectories outside the ann subset."""
-    if _finished(run, LABELS, trained=False) and (run.folder / PSEUDO_LABELS).is_file():
+    if finished(run, LABELS, PSEUDO_LABELS):
         return
     started = time.perf_counter()
-    figures: dict[str, Any] = {}
+    metrics: dict[str, Any] = {}
     if run.ctx.is_main:
         labeler = Labeler.for_run(run.config, run.spaces, run.tokenizer)
         load_weights(labeler, require_stage(run.folder, LABELER, "labelling the unannotated set"))
@@ -354,8 +349,8 @@ def labels_stage(run: Run) -> None:
             for e in episodes
         }
         write_json(run.folder / PSEUDO_LABELS, {"episodes": records})
-        figures = pseudo_label_figures(run, records)
-    _record(run, LABELS, started, figures)
+        metrics = pseudo_label_metrics(run, records)
+    record_stage(run, LABELS, started, metrics)
 
 
 def _spans(ends: dict[str, list[int]], episode: Episode, path: Path) -> list[tuple[int, int]]:
@@ -365,7 +360,7 @@ def _spans(ends: dict[str, list[int]], episode: Episode, path: Path) -> list[tup
     return [(0 if j == 0 else cut[j - 1] + 1, end) for j, end in enumerate(cut)]
 
 
-def pseudo_label_figures(run: Run, records: dict[str, dict[str, list]]) -> dict[str, Any]:
+def pseudo_label_metrics(run: Run, records: dict[str, dict[str, list]]) -> dict[str, Any]:
     """Counts, and (a diagnostic the method never sees) how often a pseudo-labelled segment
     is a true subtask and then carries its true plan text."""
     truth = {e.episode_id: e for e in run.train}
@@ -409,7 +404,7 @@ def pseudo_episodes(run: Run) -> list[Episode]:
 
 def pseudo_describer_stage(run: Run) -> None:
     """SLHSP's describer stage on the ann subset plus the pseudo-labelled trajectories."""
-    if _finished(run, "describer"):
+    if finished(run, "describer"):
         return
     pseudo = pseudo_episodes(run)
     view = replace(

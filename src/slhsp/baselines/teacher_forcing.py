@@ -5,7 +5,7 @@ greedy action at every step and, where that action is an interaction, the greedy
 (``NO_ARGUMENT`` otherwise). The flat policy (seq2seq) conditions every step on the goal; the
 instruction-conditioned one conditions each ground-truth subtask on a text: its plan text, its
 human instruction, or the describer's prediction from the goal and the true plan texts before
-it (``evaluation/teacher_forcing.subtask_texts``; None where the describer ended the plan: the
+it (``agent/instructions.subtask_texts``; None where the describer ended the plan: the
 agent would not act there, so those steps are predicted as action -1 and never match).
 """
 
@@ -16,13 +16,13 @@ from collections.abc import Sequence
 import numpy as np
 import torch
 
+from slhsp.agent.instructions import mask_unplanned
+from slhsp.agent.policy import Predictions
 from slhsp.baselines.examples import PolicyExample, TextIds, collate_policy
 from slhsp.baselines.network import TextConditionedPolicy
 from slhsp.data.episode import NO_ARGUMENT, Episode
+from slhsp.data.matching import action_matches, exact_match_metrics
 from slhsp.envs.base import ActionSpace
-from slhsp.evaluation.metrics import exact_match_metrics
-from slhsp.evaluation.offline import action_matches
-from slhsp.evaluation.teacher_forcing import Predictions
 from slhsp.training.examples import ends_of, map_batches, steps_of
 
 
@@ -57,9 +57,7 @@ def predict_steps(
 ) -> Predictions:
     """Greedy (action, argument) at every step of each example (an appended Stop step too)."""
     policy.eval()
-    takes = torch.zeros(space.num_actions, dtype=torch.bool)
-    takes[sorted(space.interactions)] = True
-    takes = takes.to(device)
+    takes = torch.from_numpy(space.interaction_mask()).to(device)
 
     def run(batch: dict[str, torch.Tensor]) -> Predictions:
         action_logits, argument_logits = policy.decode(batch)
@@ -95,17 +93,10 @@ def teacher_forced_predictions(
     """Per episode: predicted actions [T] and arguments [T] given the expert history."""
     examples = conditioned_examples(episodes, text_ids, texts)
     predictions = predict_steps(policy, examples, space, device, batch_size)
-    if texts is None:
-        return predictions
-    for (actions, arguments), episode, row in zip(predictions, episodes, texts, strict=True):
-        for subtask, text in zip(episode.subtasks, row, strict=True):
-            if text is None:
-                actions[subtask.start : subtask.end + 1] = -1
-                arguments[subtask.start : subtask.end + 1] = NO_ARGUMENT
-    return predictions
+    return predictions if texts is None else mask_unplanned(predictions, episodes, texts)
 
 
-def exact_figures(episodes: Sequence[Episode], predictions: Predictions) -> dict[str, float]:
+def exact_metrics(episodes: Sequence[Episode], predictions: Predictions) -> dict[str, float]:
     """``v_exact`` in % overall and per subtask kind (an interaction needs its object class)."""
     return exact_match_metrics(m for row in action_matches(episodes, predictions) for m in row)
 

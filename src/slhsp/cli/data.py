@@ -7,7 +7,7 @@ from pathlib import Path
 
 import typer
 
-from slhsp.cli import data_alfred, data_babyai
+from slhsp.cli import data_alfred, data_babyai, data_make
 from slhsp.cli.errors import user_errors
 
 
@@ -16,6 +16,7 @@ def register(app: typer.Typer) -> None:
     data_app = typer.Typer(help="Build and inspect episode stores.", no_args_is_help=True)
     data_babyai.register(data_app)
     data_alfred.register(data_app)
+    data_make.register(data_app)
     data_app.command("summary")(summary)
     app.add_typer(data_app, name="data")
 

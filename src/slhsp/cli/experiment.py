@@ -52,9 +52,10 @@ def experiment(
     """
     from slhsp.config import ConfigError
     from slhsp.data.store import EpisodeStoreError
+    from slhsp.envs.babyai.spec import BabyAIData
     from slhsp.evaluation.runner import EvaluationError
     from slhsp.experiments.catalog import experiment_named
-    from slhsp.experiments.setup import BabyAIData, Setup, default_workers
+    from slhsp.experiments.setup import Setup, default_workers
     from slhsp.experiments.sweep import experiment_evaluations, plan_lines, run_experiment
     from slhsp.training.run import RunError
 
@@ -68,7 +69,8 @@ def experiment(
             env=env, preset=preset, seeds=seeds, out=out,
             workers=workers if workers > 0 else default_workers(), limit=limit,
             alfred_root=str(alfred_root) if alfred_root is not None else None, data_dir=data,
-            babyai=BabyAIData(level, train_episodes, valid_episodes), progress=progress,
+            data_settings=BabyAIData(level, train_episodes, valid_episodes).settings()
+            if env == "babyai" else None, progress=progress,
             methods=tuple(m.strip() for m in methods.split(",")) if methods else None,
         )  # fmt: skip
         wanted = experiment_evaluations(chosen, setup)

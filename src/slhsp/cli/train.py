@@ -9,8 +9,6 @@ import typer
 
 from slhsp.cli.errors import user_errors
 
-STAGE_NAMES = ("separator", "segment", "skills", "prior", "describer", "all")
-
 
 def register(app: typer.Typer) -> None:
     """Add the `train` command to ``app``."""
@@ -28,7 +26,8 @@ def train(
     stage: list[str] = typer.Option(
         ["all"],
         "--stage",
-        help="stage(s): separator, segment, skills, prior, describer or all (repeatable)",
+        help="stage(s) of the method (SLHSP: separator, segment, skills, prior, describer) or "
+        "all (repeatable)",
     ),
 ) -> None:
     """Train SLHSP: separator -> segment D -> skills (Alg. 1) -> prior (Alg. 2) -> describer.
@@ -43,25 +42,14 @@ def train(
     """
     from slhsp.config import ConfigError, load_config
     from slhsp.data.store import EpisodeStoreError
+    from slhsp.methods import train_method
     from slhsp.training.run import RunError
-    from slhsp.training.stages import STAGES, run_stages
 
     def log(line: str) -> None:
         typer.echo(line, err=True)
 
     with user_errors(ConfigError, RunError, EpisodeStoreError, FileNotFoundError, ValueError):
         resolved = load_config(config, overrides or [])
-        if resolved.method != "slhsp":  # a baseline (method=seq2seq, ...): its own stages
-            from slhsp.baselines.stages import train_baseline
-
-            wanted = None if "all" in stage else stage
-            metrics = train_baseline(resolved, out, wanted, log=log)
-        else:
-            unknown = [s for s in stage if s not in STAGE_NAMES]
-            if unknown:
-                raise ValueError(
-                    f"unknown --stage {unknown[0]!r}; choose from {', '.join(STAGE_NAMES)}"
-                )
-            stages = STAGES if "all" in stage else tuple(s for s in STAGES if s in stage)
-            metrics = run_stages(resolved, out, stages, log=log)
+        wanted = None if "all" in stage else stage
+        metrics = train_method(resolved, out, wanted, log=log)
     typer.echo(json.dumps(metrics, indent=2))

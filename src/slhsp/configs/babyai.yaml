@@ -47,6 +47,25 @@ describer:
   n_heads: 4
   d_ff: 128
   max_new_tokens: 24
+# the baselines' own sections: their policy is optimised as the skill decoder is, their
+# labeler is a T5 sized and optimised as the describer is (what the paper's comparison needs)
+policy:
+  epochs: 3
+  batch_size: 16
+  lr: 0.002
+  lr_final: 0.0005
+  decay_epoch: 2
+labeler:
+  epochs: 30
+  batch_size: 32
+  lr: 0.002
+  lr_final: 0.0005
+  decay_epoch: 25
+  d_model: 64
+  n_layers: 2
+  n_heads: 4
+  d_ff: 128
+  max_new_tokens: 24
 trainer:
   checkpoint_every: 500
   log_every: 50

@@ -51,6 +51,26 @@ describer:
   d_ff: 256
   max_new_tokens: 32
   max_steps: 4100
+# the baselines' own sections: their policy is optimised as the skill decoder is, their
+# labeler is a T5 sized and optimised as the describer is (what the paper's comparison needs)
+policy:
+  epochs: 8
+  batch_size: 16
+  lr: 0.001
+  lr_final: 0.0001
+  decay_epoch: 6
+labeler:
+  epochs: 8
+  batch_size: 32
+  lr: 0.001
+  lr_final: 0.0001
+  decay_epoch: 6
+  d_model: 128
+  n_layers: 2
+  n_heads: 4
+  d_ff: 256
+  max_new_tokens: 32
+  max_steps: 4100
 trainer:
   checkpoint_every: 500
   log_every: 50

@@ -49,6 +49,27 @@ describer:
   d_ff: 128
   max_new_tokens: 24
   max_steps: 500
+# the baselines' own sections: their policy is optimised as the skill decoder is, their
+# labeler is a T5 sized and optimised as the describer is (what the paper's comparison needs)
+policy:
+  epochs: 12
+  batch_size: 16
+  lr: 0.002
+  lr_final: 0.0005
+  decay_epoch: 9
+  max_steps: 800
+labeler:
+  epochs: 20
+  batch_size: 32
+  lr: 0.002
+  lr_final: 0.0005
+  decay_epoch: 15
+  d_model: 64
+  n_layers: 2
+  n_heads: 4
+  d_ff: 128
+  max_new_tokens: 24
+  max_steps: 500
 trainer:
   checkpoint_every: 500
   log_every: 25

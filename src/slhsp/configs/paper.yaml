@@ -54,6 +54,26 @@ describer:
   n_heads: 8
   d_ff: 2048
   max_new_tokens: 32
+# the baselines' own sections: their policy is optimised as the skill decoder is, their
+# labeler is a T5 sized and optimised as the describer is (what the paper's comparison needs)
+policy:
+  epochs: 20
+  batch_size: 8
+  lr: 0.0001
+  lr_final: 1.0e-05
+  decay_epoch: 10
+labeler:
+  epochs: 20
+  batch_size: 8
+  lr: 0.0001
+  lr_final: 1.0e-05
+  decay_epoch: 10
+  pretrained: null
+  d_model: 512
+  n_layers: 6
+  n_heads: 8
+  d_ff: 2048
+  max_new_tokens: 32
 trainer:
   checkpoint_every: 1000
   log_every: 50

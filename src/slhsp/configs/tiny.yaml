@@ -36,6 +36,23 @@ describer:
   n_heads: 2
   d_ff: 64
   max_new_tokens: 16
+# the baselines' own sections: their policy is optimised as the skill decoder is, their
+# labeler is a T5 sized and optimised as the describer is (what the paper's comparison needs)
+policy:
+  epochs: 2
+  batch_size: 8
+  lr: 0.001
+  lr_final: 0.001
+labeler:
+  epochs: 2
+  batch_size: 16
+  lr: 0.001
+  lr_final: 0.001
+  d_model: 32
+  n_layers: 1
+  n_heads: 2
+  d_ff: 64
+  max_new_tokens: 16
 trainer:
   checkpoint_every: 1000
   log_every: 10

@@ -63,6 +63,12 @@ class ActionSpace:
         """Whether ``action`` names an object class."""
         return action in self.interactions
 
+    def interaction_mask(self) -> np.ndarray:
+        """[A] bool: which actions name an object class."""
+        mask = np.zeros(self.num_actions, dtype=bool)
+        mask[sorted(self.interactions)] = True
+        return mask
+
 
 @dataclass(frozen=True)
 class StepResult:

@@ -1,9 +1,9 @@
-"""The environments online evaluation steps, built by name (picklable, for worker processes).
+"""The environments online evaluation steps, named so that worker processes can rebuild them.
 
-``EnvironmentSpec("alfred", alfred_root, navigator).make(n)`` gives n symbolic ALFRED
-environments that share one scene library (scenes and initial states are built once per
-process) and navigate with ``navigator`` (``pose``, ``scene`` or ``expert``);
-``"babyai"`` gives BabyAI environments; ``"synthetic"`` the synthetic test environment.
+``EnvironmentSpec(name, root, navigator).make(n)`` gives n environments of the registered
+environment ``name`` (:func:`slhsp.registry.find_env`): ALFRED's share one scene library and
+navigate with ``navigator`` (``pose``, ``scene`` or ``expert``; "" for the environment's
+default); BabyAI has no navigator.
 """
 
 from __future__ import annotations
@@ -11,53 +11,38 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from slhsp.envs.base import Environment
-
-ENVIRONMENTS = ("alfred", "babyai", "synthetic")
-NAVIGATORS = ("pose", "scene", "expert")
-"""The "+nav" navigators (ALFRED's; the others have none): see :mod:`slhsp.envs.alfred.env`."""
+from slhsp.envs.spec import EnvSpec
+from slhsp.registry import find_env
 
 
 @dataclass(frozen=True)
 class EnvironmentSpec:
-    """Which environment to build (``alfred_root``: ALFRED's data root, else $SLHSP_ALFRED)."""
+    """Which environment to build (``root``: its data root, e.g. ALFRED's; else its default)."""
 
     name: str
-    alfred_root: str | None = None
-    navigator: str = "pose"
+    root: str | None = None
+    navigator: str = ""
 
     def __post_init__(self) -> None:
-        if self.name not in ENVIRONMENTS:
-            raise ValueError(
-                f"no online environment {self.name!r}; known: {', '.join(ENVIRONMENTS)}"
-            )
-        if self.navigator not in NAVIGATORS:
-            raise ValueError(
-                f"unknown navigator {self.navigator!r}; known: {', '.join(NAVIGATORS)}"
-            )
+        spec = self.spec
+        if self.navigator and self.navigator not in spec.navigators:
+            known = ", ".join(spec.navigators) or "none"
+            raise ValueError(f"unknown navigator {self.navigator!r}; known: {known}")
+
+    @property
+    def spec(self) -> EnvSpec:
+        """The environment's record."""
+        return find_env(self.name)
 
     def make(self, count: int) -> list[Environment]:
-        """``count`` independent environments (ALFRED: sharing one scene library)."""
-        if self.name == "alfred":
-            from slhsp.envs.alfred import AlfredEnv, SceneLibrary
-
-            library = SceneLibrary(self.alfred_root)
-            return list(AlfredEnv.many(count, library, navigator=self.navigator))
-        if self.name == "babyai":
-            from slhsp.envs.babyai import BabyAIEnv
-
-            return [BabyAIEnv() for _ in range(count)]
-        from slhsp.training.synthetic import SyntheticEnv
-
-        return [SyntheticEnv() for _ in range(count)]
+        """``count`` independent environments."""
+        return self.spec.environments(count, self.root, self.navigator)
 
     @property
     def has_navigator(self) -> bool:
-        """Whether "+nav" means anything here (symbolic ALFRED's navigators; BabyAI has none)."""
-        return self.name == "alfred"
+        """Whether "+nav" means anything here."""
+        return self.spec.has_navigator
 
     def check(self) -> None:
         """Fail early, with a clear message, when the environment's data is missing."""
-        if self.name == "alfred":
-            from slhsp.envs.alfred.paths import resolve_root
-
-            resolve_root(self.alfred_root)
+        self.spec.check(self.root)

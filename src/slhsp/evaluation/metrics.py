@@ -1,5 +1,8 @@
 """The paper's metrics (section 4.5), as plain functions over per-episode outcomes.
 
+(``v_exact`` itself is :func:`slhsp.data.matching.exact_match_metrics`, which training
+validation uses too.)
+
 - ``v_task`` (Eq. 10): the fraction of evaluation tasks whose goal is reached.
 - ``v_subtask`` (Eq. 11): the fraction of subtasks achieved by the low-level policy when each
   is started after the expert prefix, reported per subtask kind, over all subtasks, and as the
@@ -58,15 +61,6 @@ class SubtaskOutcome:
     failures: int = 0
     end_reason: str = ""
     navigator_steps: int = 0  # steps taken by the navigator (+nav), included in ``steps``
-
-
-@dataclass(frozen=True)
-class ActionMatch:
-    """Teacher-forced predictions against the expert for the steps of one subtask."""
-
-    kind: str
-    matches: int
-    total: int
 
 
 def path_length_weight(expert_steps: int, agent_steps: int) -> float:
@@ -157,25 +151,5 @@ def subtask_metrics(outcomes: Iterable[SubtaskOutcome]) -> dict[str, float]:
         "v_subtask_mean_over_kinds": sum(per_kind.values()) / len(per_kind),
     }
     result.update({f"kind/{kind}": rate for kind, rate in sorted(per_kind.items())})
-    result.update({f"count/{kind}": count for kind, (_, count) in sorted(totals.items())})
-    return result
-
-
-def exact_match_metrics(matches: Iterable[ActionMatch]) -> dict[str, float]:
-    """``v_exact`` in % over all steps and per subtask kind (``kind/<name>``)."""
-    totals: dict[str, list[int]] = defaultdict(lambda: [0, 0])
-    for match in matches:
-        totals[match.kind][0] += match.matches
-        totals[match.kind][1] += match.total
-    count_all = sum(count for _, count in totals.values())
-    if count_all == 0:
-        return {"steps": 0}
-    result: dict[str, float] = {
-        "steps": count_all,
-        "v_exact": 100.0 * sum(done for done, _ in totals.values()) / count_all,
-    }
-    result.update(
-        {f"kind/{kind}": 100.0 * done / count for kind, (done, count) in sorted(totals.items())}
-    )
     result.update({f"count/{kind}": count for kind, (_, count) in sorted(totals.items())})
     return result

@@ -37,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from slhsp.agent import Prefix
+from slhsp.agent.policy import Prefix
 from slhsp.data.episode import Episode
 from slhsp.envs.base import Environment, StepResult
 from slhsp.evaluation.metrics import SubtaskOutcome, TaskOutcome

@@ -63,7 +63,7 @@ class EpisodeSource:
 
 @dataclass(frozen=True)
 class RunPolicy:
-    """Loads the agent of a run folder (``slhsp.policy.load_policy``) in each worker."""
+    """Loads the agent of a run folder (``slhsp.methods.load_policy``) in each worker."""
 
     run_dir: str
     with_planner: bool = True
@@ -72,7 +72,7 @@ class RunPolicy:
 
     def __call__(self) -> Any:
         """The loaded policy."""
-        from slhsp.policy import load_policy
+        from slhsp.methods import load_policy
 
         return load_policy(self.run_dir, self.device, self.agent, self.with_planner)
 

@@ -29,6 +29,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+from slhsp.agent.instructions import INSTRUCTION_SOURCES, check_source
 from slhsp.config import AgentConfig, Config, read_run_config
 from slhsp.data.episode import Episode
 from slhsp.data.store import load_episodes
@@ -41,20 +42,13 @@ from slhsp.evaluation.metrics import (
     task_metrics,
     task_metrics_by_type,
 )
-from slhsp.evaluation.offline import OfflineResult, evaluate_offline, policy_teacher_forced
+from slhsp.evaluation.offline import OfflineResult, evaluate_offline
 from slhsp.evaluation.parallel import EpisodeSource, OnlineJob, Outcome, RunPolicy, run_online
 from slhsp.evaluation.supervision import Oracles
-from slhsp.evaluation.teacher_forcing import INSTRUCTION_SOURCES, SKILL_SOURCES, check_source
+from slhsp.methods import Method, find_method
+from slhsp.training.run import stage_finished
 
 Log = Callable[[str], None]
-NEEDED_STAGES = {
-    "offline": ("skills", "prior"),
-    "describer": ("describer",),
-    "tasks": ("separator", "skills", "prior", "describer"),
-    "subtasks": ("separator", "skills", "prior"),
-}
-"""The SLHSP stages each part needs (``describer``: the offline describer source)."""
-
 
 class EvaluationError(ValueError):
     """The run, split or options cannot be evaluated (the message says why)."""
@@ -122,19 +116,16 @@ def split_store(run_dir: Path, config: Config, split: str, store: Path | None = 
 
 
 def check_networks(
-    run_dir: Path, method: str, parts: Sequence[str], sources: Sequence[str]
+    run_dir: Path, method: Method, parts: Sequence[str], sources: Sequence[str]
 ) -> None:
-    """Raise EvaluationError naming the first SLHSP stage a requested part lacks."""
-    if method != "slhsp":
-        return  # baselines: their loader reports what is missing
-    from slhsp.training.trainer import stage_done
-
+    """Raise EvaluationError naming the first network a requested part needs and lacks."""
     for part in parts:
-        needed = list(NEEDED_STAGES[part])
-        if part == "offline" and "describer" in sources:
-            needed += NEEDED_STAGES["describer"]
+        needed = list(method.inference_stages.get(part, ()))
+        if part == "offline" and "describer" in sources and "describer" in method.stages:
+            needed.append("describer")
         for stage in needed:
-            if not stage_done(run_dir, stage):
+            output = method.output_files.get(stage)
+            if not stage_finished(run_dir, stage, output):
                 raise EvaluationError(
                     f"{run_dir}: the {part} evaluation needs the trained {stage!r} network, "
                     f"which is not finished there; run `slhsp train --out {run_dir} --stage "
@@ -143,7 +134,7 @@ def check_networks(
 
 
 def fingerprint(run_dir: Path, store: Path, options: EvaluationOptions, part: str) -> dict:
-    """What a section's figures depend on: weights, config, store, limit and settings."""
+    """What a section's results depend on: weights, config, store, limit and settings."""
     weights = {
         path.parent.name: [path.stat().st_size, path.stat().st_mtime_ns]
         for path in sorted(run_dir.glob("*/model.safetensors"))
@@ -177,9 +168,9 @@ def evaluate_run(
     if not (run_dir / "config.yaml").is_file():
         raise EvaluationError(f"{run_dir}: not a run folder (no config.yaml)")
     config = read_run_config(run_dir / "config.yaml")
-    allowed = INSTRUCTION_SOURCES + (SKILL_SOURCES if config.method == "slhsp" else ())
+    method = find_method(config.method)
     for source in options.sources:
-        check_source(source, allowed)
+        check_source(source, method.sources)
     parts = options.parts()
     if not parts:
         raise EvaluationError("nothing to evaluate: choose --offline, --online and/or --subtasks")
@@ -192,14 +183,14 @@ def evaluate_run(
     if oracles.names and "subtasks" in parts:
         raise EvaluationError("--oracle applies to whole tasks: evaluate with --online only")
     store = split_store(run_dir, config, options.split, options.store)
-    check_networks(run_dir, config.method, parts, options.sources)
+    check_networks(run_dir, method, parts, options.sources)
     agent = _agent_config(config, options.agent_overrides)
+    if options.nav and not EnvironmentSpec(config.data.env).has_navigator:
+        raise EvaluationError(f"--nav: the {config.data.env} environment has no navigator")
     try:
-        environment = EnvironmentSpec(config.data.env, options.alfred_root, options.nav or "pose")
+        environment = EnvironmentSpec(config.data.env, options.alfred_root, options.nav)
     except ValueError as error:
         raise EvaluationError(f"--nav: {error}") from None
-    if options.nav and not environment.has_navigator:
-        raise EvaluationError(f"--nav: the {config.data.env} environment has no navigator")
     if "tasks" in parts or "subtasks" in parts:
         environment.check()
     out = run_dir / "eval"
@@ -338,7 +329,7 @@ def _offline(
     run_dir: Path, config: Config, episodes: list[Episode], options: EvaluationOptions, say: Log
 ) -> tuple[dict[str, Any], list[dict[str, Any]]]:
     started = time.perf_counter()
-    predict = _offline_predictor(run_dir, config, options.sources)
+    predict = find_method(config.method).offline_predictor(run_dir, options.sources)
     results = evaluate_offline(predict, episodes, options.sources, say)
     section = {
         "sources": {r.source: r.metrics for r in results},
@@ -346,16 +337,6 @@ def _offline(
         "seconds": round(time.perf_counter() - started, 2),
     }
     return section, [row for r in results for row in _offline_rows(r, episodes)]
-
-
-def _offline_predictor(run_dir: Path, config: Config, sources: Sequence[str]) -> Any:
-    if config.method == "slhsp":
-        from slhsp.evaluation.teacher_forcing import slhsp_run_predictor
-
-        return slhsp_run_predictor(run_dir, with_describer="describer" in sources)
-    from slhsp.policy import load_policy
-
-    return policy_teacher_forced(load_policy(run_dir, "cpu"))
 
 
 def _offline_rows(result: OfflineResult, episodes: list[Episode]) -> list[dict[str, Any]]:

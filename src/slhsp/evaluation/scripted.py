@@ -1,6 +1,6 @@
 """Scripted policies that bound any learned one: the expert replayed, random actions, and none.
 
-Both satisfy the Policy contract (``slhsp.policy``), so they run through exactly the code that
+Both satisfy the Policy contract (``slhsp.agent.policy``), so they run through exactly the code that
 evaluates SLHSP and the baselines. They check an environment and the evaluation itself: the
 expert must reach every goal and subtask and match every action (100 %), random actions must
 score low.
@@ -29,10 +29,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from slhsp.agent import (
+from slhsp.agent.policy import (
     END_OF_PLAN,
     MAX_SUBTASK_STEPS,
-    RUNNING,
     STOPPED,
     SUBTASK_DONE,
     AgentState,
@@ -60,22 +59,9 @@ def _new_state(
     """A fresh state of ``len(goals)`` episodes, and the prefixes as a list (None for none)."""
     count = len(goals)
     prefixes = list(prefixes) if prefixes is not None else [None] * count
-    state = ScriptedState(
-        goals=list(goals),
-        low_level=instructions is not None,
-        done=np.zeros(count, dtype=bool),
-        reasons=[RUNNING] * count,
-        instructions=[None] * count,
-        plans=[list(p.instructions) if p is not None else [] for p in prefixes],
-        steps=np.asarray([len(p) if p is not None else 0 for p in prefixes], dtype=np.int64),
-        subtask_steps=np.zeros(count, dtype=np.int64),
-        end_probability=np.zeros(count, dtype=np.float32),
-        subtask_ended=np.zeros(count, dtype=bool),
-    )
-    if instructions is not None:
-        for i, text in enumerate(instructions):
-            state.plans[i].append(text)
-            state.instructions[i] = text
+    state = ScriptedState.fresh(goals, instructions, prefixes)
+    assert isinstance(state, ScriptedState)
+    state.steps[:] = [len(p) if p is not None else 0 for p in prefixes]
     return state, prefixes
 
 

@@ -21,11 +21,12 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from slhsp.envs.babyai.spec import BabyAIData
 from slhsp.experiments.figures import write_tsne_files
 from slhsp.experiments.output import markdown_table, number, write_csv, write_markdown
 from slhsp.experiments.registry import EvalSpec, RunSpec, setting_label
 from slhsp.experiments.results import Results
-from slhsp.experiments.setup import BabyAIData, Setup, default_workers
+from slhsp.experiments.setup import Setup, default_workers
 from slhsp.experiments.sweep import Experiment
 
 Log = Callable[[str], None]
@@ -57,7 +58,7 @@ def demo_setup(out: Path, workers: int | None = None, progress: bool = True) -> 
         out=out,
         workers=workers or default_workers(),
         data_dir=out / "data",
-        babyai=DEMO_DATA,
+        data_settings=DEMO_DATA.settings(),
         progress=progress,
         root_dir=out,
     )
@@ -94,7 +95,7 @@ def write_demo(setup: Setup, folder: Path, log: Log) -> list[Path]:
 
     header, rows = demo_table(setup)
     files = [write_csv(folder / "demo.csv", header, rows)]
-    data = setup.babyai
+    data = DEMO_DATA
     lines = [
         f"# slhsp demo: BabyAI {data.level}, {data.train_episodes} train / "
         f"{data.valid_episodes} valid demonstrations, preset `{setup.preset}`, seed 0",

@@ -19,7 +19,7 @@ from pathlib import Path
 from slhsp.experiments import paper
 from slhsp.experiments.jobs import read_section, result_path
 from slhsp.experiments.output import markdown_table, write_csv, write_markdown
-from slhsp.experiments.registry import METHOD_NAMES, EvalSpec, RunSpec, main_split
+from slhsp.experiments.registry import EvalSpec, RunSpec, display_name, main_split
 from slhsp.experiments.results import Results
 from slhsp.experiments.setup import Setup
 from slhsp.experiments.tables import footer_lines, seed_header, stat_cells
@@ -71,7 +71,7 @@ def write_fig4(setup: Setup, folder: Path, log: Log) -> list[Path]:
     series: dict[str, list[tuple[float, float]]] = {}
     references: dict[str, list[float | None]] = {}
     for method in FIG4_CURVES:
-        label = METHOD_NAMES[method]
+        label = display_name(method)
         cells, human_cells = [label], [label]
         for x in FIG4_FRACTIONS:
             summary = results.summary((method, x, x), split, "offline", "v_exact")

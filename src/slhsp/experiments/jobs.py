@@ -2,8 +2,9 @@
 
 Finished work is recognised without redoing it:
 
-- a stage is finished when the trainer's ``done.json`` and weights are there (or, for the
-  ``segment`` and ``labels`` stages, their output file) and ``metrics.json`` has its entry;
+- a stage is finished when :func:`slhsp.training.run.stage_finished` says so (the trainer's
+  ``done.json`` and weights, or the output file of a stage without weights, named by the
+  method's record, and its entry in ``metrics.json``);
 - an evaluation is finished when ``RUN/eval/<split>[-nav]-<part>.json`` holds its section with
   a fingerprint (config, store, limit, settings and the weights of the networks the part
   reads: :func:`~slhsp.experiments.registry.inference_stages`) equal to the current one. A
@@ -32,35 +33,26 @@ from slhsp.data.episode import Episode
 from slhsp.data.store import load_episodes
 from slhsp.experiments.registry import EvalSpec, inference_stages, training_stages
 from slhsp.experiments.setup import Setup
+from slhsp.methods import find_method, run_method
+from slhsp.training.run import stage_finished as training_stage_finished
 
 Log = Callable[[str], None]
-OUTPUT_FILES = {"segment": "segments.json", "labels": "pseudo_labels.json"}
-"""Stages without weights, and the file each writes."""
 OFFLINE_SOURCES = ("plan", "human")
 """Instructions of offline ``v_exact``: plan texts (the headline figure) and the human ones."""
 TSNE_PER_KIND = 100
 TSNE_PERPLEXITY = 20.0
 
 
-def stage_finished(run_dir: Path, stage: str) -> bool:
-    """Whether ``stage`` finished in ``run_dir`` (weights or output file, and its metrics)."""
-    from slhsp.training.trainer import stage_done
-
-    metrics = run_dir / "metrics.json"
-    if not metrics.is_file():
-        return False
-    try:
-        recorded = stage in json.loads(metrics.read_text())
-    except json.JSONDecodeError:
-        return False
-    if stage in OUTPUT_FILES:
-        return recorded and (run_dir / OUTPUT_FILES[stage]).is_file()
-    return recorded and stage_done(run_dir, stage)
+def stage_finished(run_dir: Path, method: str, stage: str) -> bool:
+    """Whether ``stage`` of ``method`` finished in ``run_dir`` (weights or output file, and
+    its metrics)."""
+    output = find_method(method).output_files.get(stage)
+    return training_stage_finished(run_dir, stage, output)
 
 
-def missing_stages(run_dir: Path, stages: Sequence[str]) -> list[str]:
+def missing_stages(run_dir: Path, method: str, stages: Sequence[str]) -> list[str]:
     """The stages of ``stages`` not finished in ``run_dir``."""
-    return [stage for stage in stages if not stage_finished(run_dir, stage)]
+    return [stage for stage in stages if not stage_finished(run_dir, method, stage)]
 
 
 def result_path(run_dir: Path, evaluation: EvalSpec) -> Path:
@@ -90,7 +82,7 @@ def _options(setup: Setup, evaluation: EvalSpec) -> Any:
 
 
 def current_fingerprint(setup: Setup, evaluation: EvalSpec) -> dict[str, Any]:
-    """What the evaluation's figures depend on now (the runner's fingerprint of its part)."""
+    """What the evaluation's results depend on now (the runner's fingerprint of its part)."""
     from slhsp.evaluation.runner import fingerprint, split_store
 
     run_dir = setup.run_dir(evaluation.run)
@@ -130,7 +122,8 @@ def read_section(path: Path, part: str) -> dict[str, Any] | None:
 def evaluation_done(setup: Setup, evaluation: EvalSpec) -> bool:
     """Whether a current result of ``evaluation`` is on disk."""
     run_dir = setup.run_dir(evaluation.run)
-    if missing_stages(run_dir, training_stages(evaluation.run.method, evaluation.part)):
+    method = evaluation.run.method
+    if missing_stages(run_dir, method, training_stages(method, evaluation.part)):
         return False
     section = read_section(result_path(run_dir, evaluation), evaluation.part)
     if section is None:
@@ -198,54 +191,16 @@ def offline_section(run_dir: Path, episodes: Sequence[Episode], log: Log) -> dic
 
 def offline_predictor(run_dir: Path) -> Callable[[Sequence[Episode], str], Any]:
     """Teacher-forced predictions from the networks offline ``v_exact`` needs, and no others."""
-    from slhsp.policy import run_method
-
-    method = run_method(run_dir)
-    if method == "slhsp":
-        from slhsp.evaluation.teacher_forcing import slhsp_run_predictor
-
-        return slhsp_run_predictor(run_dir)
-    return _policy_predictor(run_dir, method)
-
-
-def _policy_predictor(run_dir: Path, method: str) -> Callable[[Sequence[Episode], str], Any]:
-    """A baseline's text-conditioned policy alone (no separator, no describer)."""
-    from slhsp.baselines.network import build_policy
-    from slhsp.baselines.stages import POLICY
-    from slhsp.baselines.teacher_forcing import teacher_forced_predictions
-    from slhsp.data.text import encode_texts
-    from slhsp.evaluation.teacher_forcing import subtask_texts
-    from slhsp.training.run import load_models, require_stage
-    from slhsp.training.trainer import load_weights
-
-    models = load_models(run_dir, "cpu", ())
-    space, limit = models.spaces.action, models.config.model.max_text_tokens
-    policy = build_policy(
-        models.spaces.observation, space, len(models.tokenizer), models.config.model
-    )
-    load_weights(policy, require_stage(run_dir, POLICY, "offline v_exact"))
-    policy.eval()
-    cache: dict[str, tuple[int, ...]] = {}
-
-    def text_ids(text: str) -> tuple[int, ...]:
-        if text not in cache:
-            cache[text] = tuple(encode_texts(models.tokenizer, [text], limit)[0])
-        return cache[text]
-
-    def predict(episodes: Sequence[Episode], source: str) -> Any:
-        texts = None if method == "seq2seq" else subtask_texts(episodes, source)
-        return teacher_forced_predictions(policy, episodes, text_ids, texts, space, "cpu")
-
-    return predict
+    return run_method(run_dir).offline_predictor(run_dir, OFFLINE_SOURCES)
 
 
 def metrics_of(setup: Setup, evaluation: EvalSpec) -> dict[str, Any] | None:
-    """The figures of a finished evaluation (None when it is not done)."""
+    """The metrics of a finished evaluation (None when it is not done)."""
     run_dir = setup.run_dir(evaluation.run)
     section = read_section(result_path(run_dir, evaluation), evaluation.part)
     if section is None or not evaluation_done(setup, evaluation):
         return None
-    if evaluation.part == "offline":  # plan-text figures, then "human/<key>" ones
+    if evaluation.part == "offline":  # plan-text metrics, then "human/<key>" ones
         sources = section["sources"]
         human = {f"human/{key}": value for key, value in sources.get("human", {}).items()}
         return {**sources["plan"], **human}

@@ -22,47 +22,15 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from slhsp.methods import method_stages
+from slhsp.methods import find_method, method_stages
+from slhsp.registry import find_env, method_names
 
 PARTS = ("offline", "tasks", "subtasks", "tsne")
-METHOD_NAMES = {
-    "slhsp": "SLHSP",
-    "pseudo_label": "pseudo-label",
-    "seq2seq": "seq2seq",
-    "seq2seq2seq": "seq2seq2seq",
-}
-"""How tables name each method (pseudo-label: the (SL)^3-style baseline)."""
 
-_TRAINING = {
-    ("slhsp", "offline"): ("separator", "segment", "skills", "prior"),
-    ("slhsp", "tsne"): ("separator", "segment", "skills", "prior"),
-    ("slhsp", "subtasks"): ("separator", "segment", "skills", "prior"),
-    ("slhsp", "tasks"): ("separator", "segment", "skills", "prior", "describer"),
-    ("seq2seq", "offline"): ("policy",),
-    ("seq2seq", "subtasks"): ("policy",),
-    ("seq2seq", "tasks"): ("policy",),
-    ("seq2seq2seq", "offline"): ("policy",),
-    ("seq2seq2seq", "subtasks"): ("separator", "policy"),
-    ("seq2seq2seq", "tasks"): ("separator", "policy", "describer"),
-    ("pseudo_label", "offline"): ("separator", "segment", "labeler", "labels", "policy"),
-    ("pseudo_label", "subtasks"): ("separator", "segment", "labeler", "labels", "policy"),
-    ("pseudo_label", "tasks"): ("separator", "segment", "labeler", "labels", "policy", "describer"),
-}
-_INFERENCE = {
-    ("slhsp", "offline"): ("skills", "prior"),
-    ("slhsp", "tsne"): ("skills", "prior"),
-    ("slhsp", "subtasks"): ("separator", "skills", "prior"),
-    ("slhsp", "tasks"): ("separator", "skills", "prior", "describer"),
-    ("seq2seq", "offline"): ("policy",),
-    ("seq2seq", "subtasks"): ("policy",),
-    ("seq2seq", "tasks"): ("policy",),
-    ("seq2seq2seq", "offline"): ("policy",),
-    ("seq2seq2seq", "subtasks"): ("separator", "policy"),
-    ("seq2seq2seq", "tasks"): ("separator", "policy", "describer"),
-    ("pseudo_label", "offline"): ("policy",),
-    ("pseudo_label", "subtasks"): ("separator", "policy"),
-    ("pseudo_label", "tasks"): ("separator", "policy", "describer"),
-}
+
+def display_name(method: str) -> str:
+    """How tables name a method (its record's display name)."""
+    return find_method(method).display_name
 
 
 def percent_text(value: float) -> str:
@@ -80,8 +48,9 @@ class RunSpec:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        if self.method not in METHOD_NAMES:
-            raise ValueError(f"unknown method {self.method!r}; methods: {', '.join(METHOD_NAMES)}")
+        names = method_names()
+        if self.method not in names:
+            raise ValueError(f"unknown method {self.method!r}; methods: {', '.join(names)}")
         for name, value in (("seg", self.seg), ("ann", self.ann)):
             if not 0 < value <= 100:
                 raise ValueError(f"{name} must be a percentage in (0, 100], got {value}")
@@ -109,7 +78,7 @@ class RunSpec:
 def setting_label(method: str, seg: float, ann: float, nav: str = "") -> str:
     """A table row's name: "SLHSP (10 %)", "SLHSP + nav pose (10 %)", "SLHSP (10 % seg + 1 %
     ann)"."""
-    name = METHOD_NAMES[method] + (f" + nav {nav}" if nav else "")
+    name = display_name(method) + (f" + nav {nav}" if nav else "")
     if seg == ann:
         return f"{name} ({percent_text(ann)} %)"
     return f"{name} ({percent_text(seg)} % seg + {percent_text(ann)} % ann)"
@@ -130,7 +99,7 @@ class EvalSpec:
             raise ValueError(f"unknown evaluation part {self.part!r}; parts: {', '.join(PARTS)}")
         if (self.nav or self.oracles) and self.part != "tasks":
             raise ValueError("+nav and oracles apply to the online task evaluation only")
-        if (self.run.method, self.part) not in _TRAINING:
+        if self.part not in find_method(self.run.method).training_stages:
             raise ValueError(f"{self.run.method} has no {self.part} evaluation")
 
     @property
@@ -149,12 +118,12 @@ class EvalSpec:
 
 def training_stages(method: str, part: str) -> tuple[str, ...]:
     """The stages ``method`` must have trained before ``part`` can be evaluated."""
-    return _TRAINING[(method, part)]
+    return find_method(method).training_stages[part]
 
 
 def inference_stages(method: str, part: str) -> tuple[str, ...]:
     """The trained networks whose weights ``part``'s figures depend on."""
-    return _INFERENCE[(method, part)]
+    return find_method(method).inference_stages[part]
 
 
 def stages_to_train(evaluations: Sequence[EvalSpec]) -> dict[RunSpec, tuple[str, ...]]:
@@ -171,15 +140,15 @@ def stages_to_train(evaluations: Sequence[EvalSpec]) -> dict[RunSpec, tuple[str,
 
 
 def main_split(env: str) -> str:
-    """The split of the single-split experiments: ALFRED's valid_unseen, BabyAI's valid."""
-    return "valid_unseen" if env == "alfred" else "valid"
+    """The split of the single-split experiments (ALFRED's valid_unseen, BabyAI's valid)."""
+    return find_env(env).main_split
 
 
 def task_splits(env: str) -> tuple[str, ...]:
     """Table 2's splits, in the paper's column order (unseen, then seen)."""
-    return ("valid_unseen", "valid_seen") if env == "alfred" else ("valid",)
+    return find_env(env).task_splits
 
 
 def has_navigator(env: str) -> bool:
     """Whether the environment has a navigator for the "+nav" variant (BabyAI has none)."""
-    return env == "alfred"
+    return find_env(env).has_navigator

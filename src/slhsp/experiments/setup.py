@@ -5,57 +5,33 @@ results folder is ``<out>/<env>-<preset>/``: the runs of every experiment under 
 (shared, see :mod:`slhsp.experiments.registry`) and each experiment's tables and figures under
 ``<name>/``.
 
-Data. BabyAI stores are generated on first use from :class:`BabyAIData` (level, sizes and
-dataset seeds, distinct per split) into ``<data>/<level>-<episodes>-seed<seed>.npz``, so a
-store's name says what it holds; ALFRED stores (train, valid_seen, valid_unseen) are built by
-the ALFRED episodes builder into ``<data>/<split>.npz`` when missing.
+Data. Each split's store is built on first use by the environment's data builder
+(``EnvSpec.build_data``) with its settings (the environment's defaults, or ``data_settings``:
+BabyAI's level, sizes and dataset seeds, distinct per split, from
+:class:`~slhsp.envs.babyai.spec.BabyAIData`), into ``<data>/<EnvSpec.store_name>``: BabyAI's
+``<level>-<episodes>-seed<seed>.npz`` says what it holds, ALFRED's is ``<split>.npz``.
 """
 
 from __future__ import annotations
 
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from slhsp.config import Config, load_config
+from slhsp.envs.spec import DataRequest, EnvSpec
 from slhsp.experiments.registry import RunSpec
+from slhsp.registry import env_names, find_env, method_names
 
 Log = Callable[[str], None]
-ALFRED_SPLITS = ("train", "valid_seen", "valid_unseen")
-BABYAI_SPLITS = ("train", "valid")
-
-
 def default_workers() -> int:
     """The number of cores this process may use."""
     try:
         return len(os.sched_getaffinity(0))
     except AttributeError:  # not on Linux
         return os.cpu_count() or 1
-
-
-@dataclass(frozen=True)
-class BabyAIData:
-    """The BabyAI demonstrations of an experiment (minigrid's bot, one level)."""
-
-    level: str = "BossLevel"  # BabyAI level (compositional missions: 1-4 subtasks each)
-    train_episodes: int = 2000  # bot demonstrations attempted for the train split
-    valid_episodes: int = 200  # ... and for the valid split
-    train_seed: int = 0  # dataset seed of the train split (selects its env seeds)
-    valid_seed: int = 1  # dataset seed of the valid split (distinct: no shared env seeds)
-
-    def __post_init__(self) -> None:
-        if self.train_seed == self.valid_seed:
-            raise ValueError("the train and valid splits need distinct dataset seeds")
-        if self.train_episodes < 1 or self.valid_episodes < 1:
-            raise ValueError("each split needs at least one episode")
-
-    def sizes(self) -> dict[str, tuple[int, int]]:
-        """split -> (episodes, dataset seed)."""
-        return {
-            "train": (self.train_episodes, self.train_seed),
-            "valid": (self.valid_episodes, self.valid_seed),
-        }
 
 
 @dataclass(frozen=True)
@@ -70,20 +46,18 @@ class Setup:
     limit: int | None = None  # evaluate only the first N episodes of each split
     alfred_root: str | None = None
     data_dir: Path | None = None  # default: data/<env>
-    babyai: BabyAIData = field(default_factory=BabyAIData)
+    data_settings: Mapping[str, Mapping[str, Any]] | None = None  # split -> builder settings
     progress: bool = True
     root_dir: Path | None = None  # default: <out>/<env>-<preset name>
     methods: tuple[str, ...] | None = None  # train and evaluate only these methods' runs
 
     def __post_init__(self) -> None:
-        if self.env not in ("alfred", "babyai"):
-            raise ValueError(f"--env {self.env!r}: choose alfred or babyai")
-        from slhsp.experiments.registry import METHOD_NAMES
-
-        unknown = [m for m in self.methods or () if m not in METHOD_NAMES]
+        if self.env not in env_names():
+            raise ValueError(f"--env {self.env!r}: choose from {', '.join(env_names())}")
+        unknown = [m for m in self.methods or () if m not in method_names()]
         if unknown:
             raise ValueError(
-                f"--methods: unknown {', '.join(unknown)}; methods: {', '.join(METHOD_NAMES)}"
+                f"--methods: unknown {', '.join(unknown)}; methods: {', '.join(method_names())}"
             )
         if self.seeds < 1:
             raise ValueError("--seeds must be at least 1")
@@ -122,14 +96,22 @@ class Setup:
         """The folder of one run."""
         return self.runs_dir / run.name
 
+    @property
+    def spec(self) -> EnvSpec:
+        """The environment's record."""
+        return find_env(self.env)
+
+    def settings(self, split: str) -> Mapping[str, Any]:
+        """The data builder's settings of ``split``."""
+        chosen = self.data_settings if self.data_settings is not None else self.spec.data_settings
+        return chosen.get(split, {})
+
     def stores(self) -> dict[str, Path]:
         """split -> episode store (absolute paths; they may not exist yet)."""
-        if self.env == "alfred":
-            return {split: (self.data / f"{split}.npz").resolve() for split in ALFRED_SPLITS}
-        spec = self.babyai
+        spec = self.spec
         return {
-            split: (self.data / f"{spec.level}-{count}-seed{seed}.npz").resolve()
-            for split, (count, seed) in spec.sizes().items()
+            split: (self.data / spec.store_name(split, self.settings(split))).resolve()
+            for split in spec.splits
         }
 
     def valid_splits(self) -> list[str]:
@@ -140,7 +122,7 @@ class Setup:
         """The preset with this run's method, seed, annotation setting and stores."""
         config = load_config(self.preset, run.overrides())
         stores = self.stores()
-        config.data.env = self.env  # type: ignore[assignment]
+        config.data.env = self.env
         config.data.train = str(stores["train"])
         config.data.valid = {split: str(stores[split]) for split in self.valid_splits()}
         if not self.progress:
@@ -154,42 +136,14 @@ def missing_stores(setup: Setup) -> list[str]:
 
 
 def prepare_stores(setup: Setup, log: Log) -> dict[str, Path]:
-    """Make every missing store of the setup (BabyAI: generate; ALFRED: build); the stores."""
+    """Make every missing store of the setup with the environment's data builder; the stores."""
     stores = setup.stores()
     for split in missing_stores(setup):
-        path = stores[split]
-        if setup.env == "babyai":
-            _generate_babyai(setup, split, path, log)
-        else:
-            _build_alfred(setup, split, path, log)
+        request = DataRequest(
+            split, stores[split], setup.alfred_root, setup.workers, setup.progress,
+            setup.settings(split),
+        )  # fmt: skip
+        for line in setup.spec.build_data(request, log):
+            log(f"data:   {line}")
+        log(f"data: {stores[split]}")
     return stores
-
-
-def _generate_babyai(setup: Setup, split: str, path: Path, log: Log) -> None:
-    from slhsp.envs.babyai.demos import write_demo_store
-    from slhsp.envs.babyai.levels import resolve_level
-
-    count, seed = setup.babyai.sizes()[split]
-    level = resolve_level(setup.babyai.level)
-    log(f"data: generating {count} {setup.babyai.level} demonstrations ({split}, seed {seed})")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    demos = write_demo_store(
-        level, count, seed, path, workers=setup.workers, progress=setup.progress
-    )
-    log(f"data: {path} ({len(demos.episodes)} stored of {count} attempted)")
-    for line in demos.summary_lines():
-        log(f"data:   {line}")
-
-
-def _build_alfred(setup: Setup, split: str, path: Path, log: Log) -> None:
-    from slhsp.data.store import save_episodes
-    from slhsp.envs.alfred.episodes import build_episodes
-
-    log(f"data: building ALFRED {split} episodes into {path}")
-    report = build_episodes(
-        split, setup.alfred_root, workers=setup.workers, skip_bad=True, progress=setup.progress
-    )
-    if not report.episodes:
-        raise ValueError(f"no episodes built for ALFRED split {split}")
-    save_episodes(path, report.episodes)
-    log(f"data: {path} ({len(report.episodes)} episodes, {len(report.skipped)} trials skipped)")

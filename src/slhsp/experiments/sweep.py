@@ -81,7 +81,7 @@ def plan_lines(experiment: Experiment, setup: Setup) -> list[str]:
     todo_stages = 0
     lines.append(f"runs ({len(needed)}):")
     for run, stages in needed.items():
-        missing = missing_stages(setup.run_dir(run), stages)
+        missing = missing_stages(setup.run_dir(run), run.method, stages)
         todo_stages += len(missing)
         state = "done" if not missing else "todo"
         detail = ", ".join(stages) if not missing else "to train: " + ", ".join(missing)
@@ -92,9 +92,9 @@ def plan_lines(experiment: Experiment, setup: Setup) -> list[str]:
         done = not absent and evaluation_done(setup, evaluation)
         pending += not done
         lines.append(f"  [{'done' if done else 'todo'}] {evaluation.name}")
+    untrained = sum(bool(missing_stages(setup.run_dir(r), r.method, s)) for r, s in needed.items())
     lines.append(
-        f"to do: {len(absent)} store(s), {todo_stages} stage(s) in "
-        f"{sum(bool(missing_stages(setup.run_dir(r), s)) for r, s in needed.items())} run(s), "
+        f"to do: {len(absent)} store(s), {todo_stages} stage(s) in {untrained} run(s), "
         f"{pending} evaluation(s)"
     )
     return lines
@@ -123,7 +123,7 @@ def run_experiment(
         for index, (run, stages) in enumerate(needed.items(), 1):
             prefix = f"[run {index}/{len(needed)}] {run.name}"
             if not train:
-                missing = missing_stages(setup.run_dir(run), stages)
+                missing = missing_stages(setup.run_dir(run), run.method, stages)
                 if missing:
                     log(f"{prefix}: not trained ({', '.join(missing)} missing), skipped")
                     continue
@@ -159,7 +159,7 @@ def _train(
     setup: Setup, run: RunSpec, stages: tuple[str, ...], prefix: str, log: Log, activity: Activity
 ) -> None:
     run_dir = setup.run_dir(run)
-    missing = missing_stages(run_dir, stages)
+    missing = missing_stages(run_dir, run.method, stages)
     if not missing:
         log(f"{prefix}: trained ({', '.join(stages)}), reused")
         return
@@ -168,7 +168,7 @@ def _train(
 
     config = setup.config(run)
     share_stages(config, run_dir, missing, setup.runs_dir, lambda line: log(f"{prefix}: {line}"))
-    missing = missing_stages(run_dir, stages)
+    missing = missing_stages(run_dir, run.method, stages)
     log(f"{prefix}: training {', '.join(missing)} into {run_dir}")
     started = time.perf_counter()
     train_method(config, run_dir, stages, log)

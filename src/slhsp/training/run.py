@@ -19,7 +19,6 @@ evaluation); ``build_*`` make untrained ones from a configuration.
 
 from __future__ import annotations
 
-import importlib
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -92,19 +91,14 @@ class Spaces:
 
 
 def environment_spaces(env: str) -> Spaces:
-    """The spaces an environment declares (``OBSERVATION_SPEC``, ``ACTION_SPACE``), found in
-    ``slhsp.envs.<env>`` or ``slhsp.envs.<env>.env``."""
-    for name in (f"slhsp.envs.{env}", f"slhsp.envs.{env}.env"):
-        try:
-            module = importlib.import_module(name)
-        except ImportError:
-            continue
-        if hasattr(module, "OBSERVATION_SPEC") and hasattr(module, "ACTION_SPACE"):
-            return Spaces(module.OBSERVATION_SPEC, module.ACTION_SPACE)
-    raise RunError(
-        f"environment {env!r}: slhsp.envs.{env} (or its env module) must define "
-        "OBSERVATION_SPEC and ACTION_SPACE"
-    )
+    """The spaces of an environment, from its ``EnvSpec``."""
+    from slhsp.registry import find_env
+
+    try:
+        spec = find_env(env)
+    except ValueError as error:
+        raise RunError(str(error)) from None
+    return Spaces(spec.observation, spec.action)
 
 
 def write_json(path: Path, value: Any) -> None:
@@ -126,6 +120,22 @@ def update_metrics(run_dir: Path, stage: str, figures: dict[str, Any]) -> dict[s
     metrics[stage] = figures
     write_json(path, metrics)
     return metrics
+
+
+def stage_finished(run_dir: Path, stage: str, output_file: str | None = None) -> bool:
+    """Whether ``stage`` finished in ``run_dir``: its entry in ``metrics.json`` and its weights
+    (``stage_done``), or for a stage without weights the file it writes (``output_file``)."""
+    path = Path(run_dir) / METRICS
+    if not path.is_file():
+        return False
+    if output_file is None and not stage_done(Path(run_dir), stage):
+        return False
+    if output_file is not None and not (Path(run_dir) / output_file).is_file():
+        return False
+    try:
+        return stage in files.read_json(path)
+    except (ValueError, OSError):
+        return False
 
 
 def boundary_threshold(run_dir: Path) -> float:

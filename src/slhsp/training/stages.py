@@ -86,6 +86,7 @@ from slhsp.training.run import (
     environment_spaces,
     read_json,
     require_stage,
+    stage_finished,
     update_metrics,
     write_json,
 )
@@ -101,7 +102,6 @@ from slhsp.training.trainer import (
     fit,
     load_weights,
     seed_everything,
-    stage_done,
 )
 from slhsp.training.validation import (
     decoder_figures,
@@ -323,20 +323,18 @@ def seed_initialisation(run: Run, stage: str) -> None:
     seed_everything(derived_seed(run.config.seed, zlib.crc32(stage.encode())), run.device)
 
 
-def _finished(run: Run, stage: str, trained: bool = True) -> bool:
-    path = run.folder / METRICS
-    if not path.is_file() or (trained and not stage_done(run.folder, stage)):
-        return False
-    return stage in read_json(path)
+def finished(run: Run, stage: str, output_file: str | None = None) -> bool:
+    """Whether ``stage`` finished in the run (:func:`~slhsp.training.run.stage_finished`)."""
+    return stage_finished(run.folder, stage, output_file)
 
 
-def _record(run: Run, stage: str, started: float, figures: dict[str, Any]) -> None:
-    """Add time and peak memory, write the stage's figures (rank 0) and wait for it."""
+def record_stage(run: Run, stage: str, started: float, metrics: dict[str, Any]) -> None:
+    """Add time and peak memory, write the stage's metrics (rank 0) and wait for it."""
     if run.ctx.is_main:
-        figures["time_s"] = round(time.perf_counter() - started, 1)
-        figures["peak_rss_mb"] = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
-        update_metrics(run.folder, stage, figures)
-        run.log(f"{stage}: {_brief(figures)}")
+        metrics["time_s"] = round(time.perf_counter() - started, 1)
+        metrics["peak_rss_mb"] = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
+        update_metrics(run.folder, stage, metrics)
+        run.log(f"{stage}: {_brief(metrics)}")
     distributed.barrier(run.ctx)
 
 
@@ -377,7 +375,7 @@ def _per_split(run: Run, figures_of: Callable[[list[Episode]], dict[str, Any]]) 
 
 def separator_stage(run: Run) -> None:
     """Train pi_se on the seg subset and score its boundaries on the validation splits."""
-    if _finished(run, "separator"):
+    if finished(run, "separator"):
         return
     started = time.perf_counter()
     training, held_out = separator_episodes(run)
@@ -397,7 +395,7 @@ def separator_stage(run: Run) -> None:
     figures["train_episodes"] = len(job.dataset)
     figures["held_out_episodes"] = len(held_out)
     figures["class_weights"] = [round(float(w), 4) for w in model.class_weights]
-    _record(run, "separator", started, figures)
+    record_stage(run, "separator", started, figures)
 
 
 def separator_episodes(run: Run) -> tuple[list[Episode], list[Episode]]:
@@ -478,7 +476,7 @@ def unannotated_set(run: Run) -> list[Episode]:
 
 def segment_stage(run: Run) -> None:
     """Segment D with the separator; write ``segments.json`` and boundary scores."""
-    if _finished(run, "segment", trained=False) and (run.folder / SEGMENTS).is_file():
+    if finished(run, "segment", SEGMENTS):
         return
     started = time.perf_counter()
     cfg = run.config
@@ -515,7 +513,7 @@ def segment_stage(run: Run) -> None:
         }
     else:
         figures = {}
-    _record(run, "segment", started, figures)
+    record_stage(run, "segment", started, figures)
 
 
 def predicted_segments(run: Run) -> list[SkillExample]:
@@ -544,7 +542,7 @@ def predicted_segments(run: Run) -> list[SkillExample]:
 
 def skills_stage(run: Run) -> None:
     """Learn the skill VAE on D's predicted segments (Algorithm 1)."""
-    if _finished(run, "skills"):
+    if finished(run, "skills"):
         return
     started = time.perf_counter()
     examples = predicted_segments(run)
@@ -554,7 +552,7 @@ def skills_stage(run: Run) -> None:
     figures = _per_split(run, lambda eps: {"z_from_q": _decoder(run, model, eps, None)})
     figures["train_trajectories"] = len(examples)
     figures["train_segments"] = int(sum(len(e.ends) for e in examples))
-    _record(run, "skills", started, figures)
+    record_stage(run, "skills", started, figures)
 
 
 def skills_job(run: Run, examples: list[SkillExample]) -> StageJob:
@@ -612,7 +610,7 @@ def _target_key(run: Run, episode: Episode) -> str:
 
 def prior_stage(run: Run) -> None:
     """Adapt the skill prior to the frozen posterior on the ann subset (Algorithm 2)."""
-    if _finished(run, "prior"):
+    if finished(run, "prior"):
         return
     started = time.perf_counter()
     cfg = run.config
@@ -635,7 +633,7 @@ def prior_stage(run: Run) -> None:
 
     figures = _per_split(run, figures_of)
     figures["train_skills"] = len(job.dataset)
-    _record(run, "prior", started, figures)
+    record_stage(run, "prior", started, figures)
 
 
 def prior_job(run: Run, skills: Any) -> StageJob:
@@ -697,7 +695,7 @@ def describer_examples(describer: Describer, episodes: Sequence[Episode]) -> lis
 
 def describer_stage(run: Run) -> None:
     """Train the describer on the ann subset; exact match of its plans on the validation splits."""
-    if _finished(run, "describer"):
+    if finished(run, "describer"):
         return
     started = time.perf_counter()
     cfg = run.config
@@ -710,7 +708,7 @@ def describer_stage(run: Run) -> None:
         run, lambda eps: describer_figures(describer, eps, 64, cfg.agent.max_subtasks)
     )
     figures["train_examples"] = len(job.dataset)
-    _record(run, "describer", started, figures)
+    record_stage(run, "describer", started, figures)
 
 
 def describer_job(run: Run) -> StageJob:

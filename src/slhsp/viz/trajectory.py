@@ -14,7 +14,6 @@ The picture then shows the agent's path, one colour per predicted instruction:
 
 from __future__ import annotations
 
-import textwrap
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,13 +22,9 @@ from typing import Any
 import numpy as np
 
 from slhsp.data.episode import Episode, Subtask
-from slhsp.viz.files import png_target, save_figure
+from slhsp.viz.files import png_target
 
 NAVIGATION_PREFIX = "go to"
-COLORS = (
-    "#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f",
-    "#bcbd22", "#17becf",
-)  # fmt: skip
 
 
 @dataclass
@@ -95,7 +90,7 @@ def trace_tasks(
 
     from slhsp.evaluation.environments import EnvironmentSpec
     from slhsp.evaluation.online import run_tasks
-    from slhsp.policy import load_policy
+    from slhsp.methods import load_policy
 
     policy = load_policy(run_dir, "cpu")
     tracer = TracingPolicy(policy, len(episodes))
@@ -130,74 +125,15 @@ def headline(trace: Trace) -> str:
 
 
 def render_trace(trace: Trace, out: Path, alfred_root: str | None = None) -> Path:
-    """Draw a traced episode to the PNG ``out`` (ALFRED map or BabyAI grid)."""
-    if trace.episode.env == "alfred":
-        return _render_alfred(trace, out, alfred_root)
-    if trace.episode.env == "babyai":
-        return _render_babyai(trace, out)
-    raise ValueError(f"no trajectory picture for environment {trace.episode.env!r}")
+    """Draw a traced episode to the PNG ``out`` with its environment's renderer."""
+    from slhsp.registry import find_env
 
-
-def _render_alfred(trace: Trace, out: Path, alfred_root: str | None) -> Path:
-    from slhsp.envs.alfred.env import trial_ref
-    from slhsp.envs.alfred.render import render_trial
-    from slhsp.envs.alfred.scene import SceneLibrary
-
-    library = SceneLibrary(alfred_root)
-    trial = library.trial(trial_ref(trace.episode))
-    scene = library.scene(trial.floor_plan)
-    annotation = int(trace.episode.info.get("annotation", 0))
+    spec = find_env(trace.episode.env)
+    if spec.render is None:
+        raise ValueError(f"no trajectory picture for environment {trace.episode.env!r}")
     with png_target(out) as temporary:
-        render_trial(
-            scene, trial, temporary, annotation, trace.actions, headline(trace), trace.subtasks()
-        )
+        spec.render(
+            trace.episode, trace.actions, trace.subtasks(), headline(trace), temporary,
+            alfred_root,
+        )  # fmt: skip
     return out
-
-
-def _render_babyai(trace: Trace, out: Path) -> Path:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    from slhsp.envs.babyai.levels import make_level, quiet
-
-    tile = 24
-    env = make_level(str(trace.episode.info["level"]))
-    with quiet():
-        env.reset(seed=int(trace.episode.info["seed"]))
-        start = env.get_frame(highlight=False, tile_size=tile)
-        cells = [tuple(int(v) for v in env.agent_pos)]
-        for action, _ in trace.actions:
-            env.step(action)
-            cells.append(tuple(int(v) for v in env.agent_pos))
-        end = env.get_frame(highlight=False, tile_size=tile)
-    figure = Figure(figsize=(13, 5.8), dpi=100)
-    FigureCanvasAgg(figure)
-    axes_start = figure.add_axes((0.01, 0.04, 0.34, 0.82))
-    axes_end = figure.add_axes((0.36, 0.04, 0.34, 0.82))
-    legend = figure.add_axes((0.71, 0.04, 0.28, 0.82))
-    xy = (np.array(cells, dtype=np.float64) + 0.5) * tile
-    for axes, frame, name in ((axes_start, start, "start"), (axes_end, end, "end")):
-        axes.imshow(frame)
-        axes.set_title(name, fontsize=9)
-        axes.axis("off")
-    spans = trace.subtasks()
-    for j, span in enumerate(spans):
-        color = COLORS[j % len(COLORS)]
-        segment = xy[span.start : span.end + 2]
-        shift = 2.0 * ((j % 5) - 2)
-        axes_start.plot(segment[:, 0] + shift, segment[:, 1] + shift, color=color, lw=2.5,
-                        alpha=0.9)  # fmt: skip
-    axes_start.plot(*xy[0], marker="*", color="white", markeredgecolor="black", ms=14)
-    axes_start.plot(*xy[-1], marker="X", color="white", markeredgecolor="black", ms=10)
-    legend.axis("off")
-    step = min(0.1, 0.95 / max(1, len(spans)))
-    for j, span in enumerate(spans):
-        y = 0.97 - j * step
-        legend.plot([0.0, 0.08], [y, y], color=COLORS[j % len(COLORS)], lw=3)
-        body = "\n".join(textwrap.wrap(span.instruction or "", 44)[:2])
-        legend.text(0.1, y, f"{j + 1}. steps {span.start}-{span.end}\n{body}", fontsize=8,
-                    va="top")  # fmt: skip
-    legend.set_xlim(0, 1)
-    legend.set_ylim(0, 1)
-    figure.suptitle(headline(trace), fontsize=10)
-    return save_figure(figure, out)

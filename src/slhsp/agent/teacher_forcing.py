@@ -27,87 +27,19 @@ prior stage's ``z_from_prior_plan`` exact accuracy in ``metrics.json``.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from slhsp.data.episode import NO_ARGUMENT, Episode
+from slhsp.agent.instructions import SKILL_SOURCES, mask_unplanned, subtask_texts
+from slhsp.agent.policy import Predictions, TeacherForced
+from slhsp.data.episode import Episode
 from slhsp.data.text import encode_texts
-from slhsp.models.describer import Describer
 from slhsp.training.examples import SkillExample, ends_of, steps_of
 from slhsp.training.run import RunModels, load_models
 from slhsp.training.validation import greedy_actions, posterior_parameters, prior_means
-
-INSTRUCTION_SOURCES = ("plan", "human", "describer")
-"""What conditions each ground-truth subtask under teacher forcing."""
-SKILL_SOURCES = ("posterior", "zero")
-"""SLHSP's diagnostic skill sources (no instruction read; see the module docstring)."""
-
-Predictions = list[tuple[np.ndarray, np.ndarray]]
-"""Per episode: predicted actions [T] and object arguments [T] (int64)."""
-
-
-def check_source(instructions: str, allowed: Sequence[str] = INSTRUCTION_SOURCES) -> str:
-    """``instructions`` if it is one of ``allowed``, else a ValueError listing them."""
-    if instructions not in allowed:
-        only_slhsp = (
-            " (posterior and zero are diagnostics of SLHSP runs only)"
-            if instructions in SKILL_SOURCES
-            else ""
-        )
-        raise ValueError(
-            f"unknown instruction source {instructions!r}; choose from "
-            f"{', '.join(allowed)}{only_slhsp}"
-        )
-    return instructions
-
-
-def subtask_texts(
-    episodes: Sequence[Episode],
-    instructions: str = "plan",
-    describer: Describer | None = None,
-    batch_size: int = 256,
-) -> list[list[str | None]]:
-    """The text conditioning each ground-truth subtask (None: the describer ended the plan)."""
-    check_source(instructions)
-    for episode in episodes:
-        if not episode.is_segmented:
-            raise ValueError(
-                f"episode {episode.episode_id!r} has no subtasks: teacher-forced evaluation "
-                "needs segmented episodes"
-            )
-    if instructions == "plan":
-        return [[s.plan_text or "" for s in e.subtasks] for e in episodes]
-    if instructions == "human":
-        return [[s.instruction or s.plan_text or "" for s in e.subtasks] for e in episodes]
-    if describer is None:
-        raise ValueError("instructions='describer' needs the run's trained describer")
-    queries = [
-        (e.goal, [s.plan_text or "" for s in e.subtasks[:j]])
-        for e in episodes
-        for j in range(len(e.subtasks))
-    ]
-    written: list[str | None] = [None] * len(queries)
-    describer.eval()
-    # batches of similar input length pad little
-    order = sorted(
-        range(len(queries)), key=lambda q: len(queries[q][0]) + sum(map(len, queries[q][1]))
-    )
-    for start in range(0, len(order), batch_size):
-        chunk = order[start : start + batch_size]
-        texts = describer.next_instructions(
-            [queries[q][0] for q in chunk], [queries[q][1] for q in chunk]
-        )
-        for q, text in zip(chunk, texts, strict=True):
-            written[q] = text
-    texts: list[list[str | None]] = []
-    offset = 0
-    for episode in episodes:
-        texts.append(written[offset : offset + len(episode.subtasks)])
-        offset += len(episode.subtasks)
-    return texts
 
 
 def _prior_skills(
@@ -155,20 +87,13 @@ def slhsp_teacher_forced(
     else:
         texts = subtask_texts(episodes, instructions, models.describer)
         skill_means = _prior_skills(models, texts, device)
-    action_space = models.spaces.action
-    takes = [a in action_space.interactions for a in range(action_space.num_actions)]
+    takes = models.spaces.action.interaction_mask()
     predictions = greedy_actions(skills, episodes, skill_means, batch_size, device, takes)
-    for (actions, arguments), episode, row in zip(predictions, episodes, texts, strict=True):
-        for subtask, text in zip(episode.subtasks, row, strict=True):
-            if text is None:  # the describer ended the plan: the agent would not act here
-                actions[subtask.start : subtask.end + 1] = -1
-                arguments[subtask.start : subtask.end + 1] = NO_ARGUMENT
+    predictions = mask_unplanned(predictions, episodes, texts)
     return [(a.astype(np.int64), g.astype(np.int64)) for a, g in predictions]
 
 
-def slhsp_run_predictor(
-    run_dir: Path, with_describer: bool = False
-) -> Callable[[Sequence[Episode], str], Predictions]:
+def slhsp_run_predictor(run_dir: Path, with_describer: bool = False) -> TeacherForced:
     """:func:`slhsp_teacher_forced` of an SLHSP run folder's networks, on the CPU (the describer
     is loaded only when ``with_describer``: the ``"describer"`` source needs it)."""
     stages = ("skills", "prior") + (("describer",) if with_describer else ())

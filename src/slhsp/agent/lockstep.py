@@ -1,0 +1,375 @@
+"""The lockstep agent: a planner, a low-level controller and a terminator stepping B episodes.
+
+For each episode the planner writes the next instruction from the goal and the instructions so
+far; the controller is conditioned on it and acts greedily (object class for interactions);
+after each action the terminator gives the probability that the subtask just ended, and above
+``threshold`` (or after ``agent.max_subtask_steps``) the planner is asked for the next
+instruction. An episode ends at the planner's end of plan, after ``agent.max_subtasks``
+instructions, when the controller takes its stop action, or when the caller stops it.
+
+Every call is batched over the running episodes; finished ones are dropped from the parts'
+rows. Modes: the full agent (``start(goals)``); the low-level policy alone (``start(goals,
+instructions=[...])``: the controller follows the given instruction, the terminator decides
+when it is done), used for subtask evaluation after an expert prefix (``Prefix``); and
+externally driven steps (``act(..., forced_actions=...)``, ``end_subtask``,
+``force_instruction``, ``set_plans``) for navigators and oracles.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from slhsp.agent.parts import Controller, Planner, PrefixBatch, Terminator
+from slhsp.agent.policy import (
+    END_OF_PLAN,
+    MAX_SUBTASK_STEPS,
+    MAX_SUBTASKS,
+    STOP_ACTION,
+    STOPPED,
+    SUBTASK_DONE,
+    AgentState,
+    Predictions,
+    Prefix,
+)
+from slhsp.config import AgentConfig
+from slhsp.data.episode import NO_ARGUMENT, Episode
+from slhsp.envs.base import ActionSpace, ObservationSpec
+from slhsp.training.examples import StepsExample, collate_steps, segment_ids
+
+
+class LockstepAgent:
+    """Batched inference composed of a planner, a controller and a terminator."""
+
+    def __init__(
+        self,
+        planner: Planner | None,
+        controller: Controller,
+        terminator: Terminator,
+        space: ActionSpace,
+        observation: ObservationSpec,
+        config: AgentConfig,
+        threshold: float,
+        device: str | torch.device = "cpu",
+    ) -> None:
+        self.planner = planner
+        self.controller = controller
+        self.terminator = terminator
+        self.space = space
+        self.observation = observation
+        self.config = config
+        self.threshold = threshold
+        self.device = torch.device(device)
+        self.takes_argument = torch.from_numpy(space.interaction_mask()).to(self.device)
+
+    # ---- starting ---------------------------------------------------------------------------
+
+    def start(
+        self,
+        goals: Sequence[str],
+        instructions: Sequence[str] | None = None,
+        prefixes: Sequence[Prefix | None] | None = None,
+        episode_ids: Sequence[str] | None = None,
+    ) -> AgentState:
+        """Begin B episodes: the full agent, or with ``instructions`` the low-level policy
+        (``episode_ids`` are not needed: a learned agent knows only the goal)."""
+        del episode_ids
+        state = AgentState.fresh(goals, instructions, prefixes)
+        if not state.low_level and self.planner is None:
+            raise ValueError("this agent was loaded without a planner: pass instructions")
+        prefix_list = list(prefixes) if prefixes is not None else [None] * len(goals)
+        with torch.inference_mode():
+            state.controller = self.controller.start(state.goals)
+            state.terminator = self.terminator.start(state.goals)
+            if any(p is not None and len(p) for p in prefix_list):
+                self._feed(state, prefix_list, instructions)
+            if state.low_level:
+                self._condition(state, list(range(len(goals))))
+        if not state.low_level:
+            assert self.planner is not None
+            ahead = self.planner.plan_ahead(state.goals, state.plans)
+            state.planned = ahead if ahead is not None else [list(p) for p in state.plans]
+        return state
+
+    def _feed(
+        self, state: AgentState, prefixes: list[Prefix | None], instructions: Sequence[str] | None
+    ) -> None:
+        """Run the expert prefixes through the controller and terminator in one batched pass."""
+        batch = self._prefix_batch(prefixes, instructions)
+        self.controller.feed(state.controller, state.goals, batch)
+        self.terminator.feed(state.terminator, batch)
+        last = (torch.as_tensor(batch.lengths, device=self.device) - 1).clamp(min=0)
+        index = torch.arange(len(batch.lengths), device=self.device)
+        rows, has = state.controller, batch.has
+        rows.previous_action = torch.where(has, batch.actions[index, last], rows.previous_action)
+        rows.previous_argument = torch.where(
+            has, batch.arguments[index, last], rows.previous_argument
+        )
+        state.steps[:] = batch.lengths
+
+    def _prefix_batch(
+        self, prefixes: list[Prefix | None], instructions: Sequence[str] | None
+    ) -> PrefixBatch:
+        shape = tuple(self.observation.shape)
+        blank = StepsExample(np.zeros((1, *shape)), np.zeros(1, np.int64), np.full(1, NO_ARGUMENT))
+        examples, segments, texts, lengths = [], [], [], []
+        for i, prefix in enumerate(prefixes):
+            if prefix is None or len(prefix) == 0:  # one padded step, hidden by the mask
+                examples.append(blank)
+                segments.append(torch.zeros(1, dtype=torch.long))
+                texts.append([""])
+                lengths.append(0)
+                continue
+            ends = prefix.segment_ends
+            current = (instructions[i] if instructions is not None else None) or ""
+            known = prefix.instructions
+            examples.append(StepsExample(prefix.observations, prefix.actions, prefix.arguments))
+            segments.append(torch.from_numpy(segment_ids(ends, len(prefix))))
+            texts.append([known[j] if j < len(known) else current for j in range(len(ends))])
+            lengths.append(len(prefix))
+        batch = {k: v.to(self.device) for k, v in collate_steps(examples).items()}
+        has = torch.as_tensor(lengths, device=self.device) > 0
+        valid = batch["step_valid"] & has[:, None]
+        segs = torch.nn.utils.rnn.pad_sequence(segments, batch_first=True, padding_value=-1)
+        actions = batch["actions"]
+        return PrefixBatch(
+            observations=batch["observations"],
+            actions=actions,
+            arguments=batch["arguments"],
+            valid=valid,
+            positions=torch.arange(actions.shape[1], device=self.device).expand_as(actions),
+            segments=torch.where(valid, segs.to(self.device), -1),
+            lengths=lengths,
+            texts=texts,
+        )
+
+    # ---- planning ---------------------------------------------------------------------------
+
+    def plan(self, state: AgentState) -> list[str | None]:
+        """Give every running episode that needs one its next instruction; returns them all.
+
+        An episode whose plan is over (or too long) is marked done here.
+        """
+        need = [i for i in state.running if state.needs_instruction[i]]
+        if not need:
+            return list(state.instructions)
+        assert self.planner is not None
+        unplanned = [i for i in need if not self._planned_next_known(state, i)]
+        if unplanned:
+            texts = self.planner.next_instructions(
+                [state.goals[i] for i in unplanned], [state.plans[i] for i in unplanned]
+            )
+            for i, text in zip(unplanned, texts, strict=True):
+                state.planned[i] = [*state.plans[i], text]
+        fresh = []
+        for i in need:
+            text = state.planned[i][len(state.plans[i])]
+            if text is None:
+                self._finish(state, i, END_OF_PLAN)
+            elif len(state.plans[i]) >= self.config.max_subtasks:
+                self._finish(state, i, MAX_SUBTASKS)
+            else:
+                state.plans[i].append(text)
+                state.instructions[i] = text
+                state.needs_instruction[i] = False
+                state.subtask_steps[i] = 0
+                fresh.append(i)
+        if fresh:
+            self._condition(state, fresh)
+        return list(state.instructions)
+
+    def set_plans(self, state: AgentState, plans: Sequence[Sequence[str]]) -> None:
+        """Follow ``plans`` (one list of instruction texts per episode) instead of the
+        planner's; each plan ends after its last text (the plan oracle)."""
+        if self.planner is None or not self.planner.stepwise:
+            raise ValueError(f"{type(self).__name__} reads no plan: no plan oracle for it")
+        if len(plans) != len(state.goals):
+            raise ValueError(f"{len(plans)} plans for {len(state.goals)} episodes")
+        state.planned = [
+            [*done, *plan, None] for done, plan in zip(state.plans, plans, strict=True)
+        ]
+
+    def _planned_next_known(self, state: AgentState, i: int) -> bool:
+        planned, done = state.planned[i], state.plans[i]
+        return len(planned) > len(done) and planned[: len(done)] == done
+
+    # ---- acting -----------------------------------------------------------------------------
+
+    def act(
+        self,
+        state: AgentState,
+        observations: Sequence[np.ndarray | None] | np.ndarray,
+        forced_actions: Sequence[int] | None = None,
+        forced_arguments: Sequence[int] | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Actions [B] and object arguments [B] for the current observations of all B episodes.
+
+        Episodes that are done (before or during this call) get action -1. A forced action
+        (``forced_actions[i] >= 0``) is taken instead of the controller's and enters the
+        history; its subtask then ends only through ``end_subtask``.
+        """
+        count = len(state.goals)
+        if len(observations) != count:
+            raise ValueError(f"{len(observations)} observations for {count} episodes")
+        if not state.low_level:
+            self.plan(state)
+        self._compact(state)
+        actions = np.full(count, -1, dtype=np.int64)
+        arguments = np.full(count, NO_ARGUMENT, dtype=np.int64)
+        state.subtask_ended[:] = False
+        if not state.rows:
+            return actions, arguments
+        rows = state.rows
+        missing = [i for i in rows if observations[i] is None]
+        if missing:
+            raise ValueError(f"no observation for running episode(s) {missing}")
+        with torch.inference_mode():
+            obs = self._observations(observations, rows)[:, None]
+            positions = torch.as_tensor(state.steps[rows], device=self.device)[:, None]
+            chosen, chosen_args, forced = self._decide(
+                state, obs, positions, forced_actions, forced_arguments
+            )
+            probabilities = self.terminator.end_probabilities(
+                state.terminator, obs, chosen, chosen_args, positions
+            )
+        chosen_np, args_np = chosen.cpu().numpy(), chosen_args.cpu().numpy()
+        for row, i in enumerate(rows):
+            actions[i], arguments[i] = chosen_np[row], args_np[row]
+            state.steps[i] += 1
+            state.subtask_steps[i] += 1
+            state.end_probability[i] = probabilities[row]
+            if forced[row]:
+                continue
+            if probabilities[row] > self.threshold:
+                self._end(state, i, SUBTASK_DONE)
+            elif state.subtask_steps[i] >= self.config.max_subtask_steps:
+                self._end(state, i, MAX_SUBTASK_STEPS)
+        stop = self.controller.stop_action
+        if stop is not None:
+            for i in np.flatnonzero(actions == stop):
+                if not state.done[i]:
+                    self._finish(state, int(i), STOP_ACTION)
+        return actions, arguments
+
+    def _decide(
+        self,
+        state: AgentState,
+        observations: Tensor,
+        positions: Tensor,
+        forced_actions: Sequence[int] | None,
+        forced_arguments: Sequence[int] | None,
+    ) -> tuple[Tensor, Tensor, np.ndarray]:
+        """The greedy action and argument of each running episode, or the forced ones."""
+        rows = state.rows
+        action_logits, argument_logits = self.controller.step(
+            state.controller, observations, positions
+        )
+        chosen = action_logits[:, 0].argmax(-1)
+        chosen_args = torch.full_like(chosen, NO_ARGUMENT)
+        if argument_logits is not None:
+            greedy = argument_logits[:, 0].argmax(-1)
+            chosen_args = torch.where(self.takes_argument[chosen], greedy, chosen_args)
+        forced = np.zeros(len(rows), dtype=bool)
+        if forced_actions is not None:
+            wanted = np.asarray(forced_actions, dtype=np.int64)[rows]
+            forced = wanted >= 0
+            given = np.full(len(rows), NO_ARGUMENT, dtype=np.int64)
+            if forced_arguments is not None:
+                given = np.asarray(forced_arguments, dtype=np.int64)[rows]
+            use = torch.as_tensor(forced, device=self.device)
+            chosen = torch.where(use, torch.as_tensor(wanted, device=self.device), chosen)
+            chosen_args = torch.where(use, torch.as_tensor(given, device=self.device), chosen_args)
+        state.controller.previous_action, state.controller.previous_argument = chosen, chosen_args
+        return chosen, chosen_args, forced
+
+    # ---- control ----------------------------------------------------------------------------
+
+    def stop(self, state: AgentState, episodes: Sequence[int], reason: str = STOPPED) -> None:
+        """Mark episodes as finished by the caller (environment done or over its limits)."""
+        for i in episodes:
+            if not state.done[i]:
+                self._finish(state, i, reason)
+
+    def end_subtask(self, state: AgentState, episodes: Sequence[int]) -> None:
+        """End the current subtask of these episodes (the next ``act`` plans the next one)."""
+        for i in episodes:
+            if not state.done[i]:
+                self._end(state, i, SUBTASK_DONE)
+
+    def force_instruction(self, state: AgentState, episode: int, text: str) -> None:
+        """Make episode ``episode`` follow ``text`` from its next step, as a new subtask.
+
+        It replaces the current instruction if no step was taken under it; the planner then
+        continues from the plan with ``text`` in it.
+        """
+        if state.done[episode]:
+            raise ValueError(f"episode {episode} is done")
+        if state.instructions[episode] is not None and state.subtask_steps[episode] == 0:
+            state.plans[episode][-1] = text
+        else:
+            state.plans[episode].append(text)
+        state.instructions[episode] = text
+        state.needs_instruction[episode] = False
+        state.subtask_steps[episode] = 0
+        self._condition(state, [episode])
+
+    # ---- offline ----------------------------------------------------------------------------
+
+    def teacher_forced(
+        self, episodes: Sequence[Episode], instructions: str = "plan"
+    ) -> Predictions:
+        """Greedy (actions [T], arguments [T]) of each expert episode given the expert history,
+        each ground-truth subtask conditioned on ``instructions`` (offline ``v_exact``)."""
+        return self.controller.teacher_forced(episodes, instructions)
+
+    # ---- internals --------------------------------------------------------------------------
+
+    def _end(self, state: AgentState, i: int, reason: str) -> None:
+        if not state.low_level and self.planner is not None and not self.planner.stepwise:
+            state.subtask_steps[i] = 0  # the whole episode is one "subtask"
+            return
+        state.subtask_ended[i] = True
+        state.note_subtask_end(i, reason)
+        if state.low_level:
+            self._finish(state, i, reason)
+        else:
+            state.needs_instruction[i] = True
+
+    def _finish(self, state: AgentState, i: int, reason: str) -> None:
+        state.done[i] = True
+        state.reasons[i] = reason
+        state.needs_instruction[i] = False
+
+    def _compact(self, state: AgentState) -> None:
+        """Drop finished episodes from the parts' rows."""
+        keep = [row for row, i in enumerate(state.rows) if not state.done[i]]
+        if len(keep) == len(state.rows):
+            return
+        index = torch.as_tensor(keep, dtype=torch.long, device=self.device)
+        state.controller.select(index)
+        state.terminator.select(index)
+        state.rows = [state.rows[row] for row in keep]
+
+    def _condition(self, state: AgentState, episodes: Sequence[int]) -> None:
+        """Condition the controller of these episodes on their current instructions."""
+        where = {i: row for row, i in enumerate(state.rows)}
+        chosen = [i for i in episodes if i in where]
+        if not chosen:
+            return
+        with torch.inference_mode():
+            which = torch.as_tensor([where[i] for i in chosen], device=self.device)
+            self.controller.condition(
+                state.controller, which, [state.goals[i] for i in chosen],
+                [state.instructions[i] or "" for i in chosen],
+            )  # fmt: skip
+
+    def _observations(
+        self, observations: Sequence[np.ndarray | None] | np.ndarray, rows: Sequence[int]
+    ) -> Tensor:
+        stacked = np.stack([np.asarray(observations[i]) for i in rows])
+        if self.observation.kind == "categorical":
+            return torch.as_tensor(stacked.astype(np.int64, copy=False), device=self.device)
+        return torch.as_tensor(stacked, dtype=torch.float32, device=self.device)

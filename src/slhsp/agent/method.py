@@ -1,0 +1,56 @@
+"""SLHSP's ``Method`` record: its five stages, its agent and its offline predictor."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from slhsp.agent.instructions import INSTRUCTION_SOURCES, SKILL_SOURCES
+from slhsp.config import Config
+from slhsp.methods import Log, Method
+
+STAGES = ("separator", "segment", "skills", "prior", "describer")
+LOW_LEVEL = ("separator", "segment", "skills", "prior")
+
+
+def _train(config: Config, run_dir: Path, stages: tuple[str, ...], log: Log) -> dict[str, Any]:
+    from slhsp.training.stages import run_stages
+
+    return run_stages(config, run_dir, stages, log=log)
+
+
+def _load_policy(run_dir: Path, device: str, config: Any, with_planner: bool) -> Any:
+    from slhsp.agent.hierarchical import HierarchicalAgent
+
+    return HierarchicalAgent.load(run_dir, device, config, with_describer=with_planner)
+
+
+def _offline_predictor(run_dir: Path, sources: Sequence[str]) -> Any:
+    from slhsp.agent.teacher_forcing import slhsp_run_predictor
+
+    return slhsp_run_predictor(run_dir, with_describer="describer" in sources)
+
+
+SLHSP = Method(
+    name="slhsp",
+    display_name="SLHSP",
+    stages=STAGES,
+    train=_train,
+    load_policy=_load_policy,
+    offline_predictor=_offline_predictor,
+    training_stages={
+        "offline": LOW_LEVEL,
+        "tsne": LOW_LEVEL,
+        "subtasks": LOW_LEVEL,
+        "tasks": STAGES,
+    },
+    inference_stages={
+        "offline": ("skills", "prior"),
+        "tsne": ("skills", "prior"),
+        "subtasks": ("separator", "skills", "prior"),
+        "tasks": ("separator", "skills", "prior", "describer"),
+    },
+    sources=INSTRUCTION_SOURCES + SKILL_SOURCES,
+    output_files={"segment": "segments.json"},
+)

@@ -1,0 +1,76 @@
+"""The baselines' ``Method`` records (paper 4.2): seq2seq, seq2seq2seq and pseudo-label."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from slhsp.agent.instructions import INSTRUCTION_SOURCES
+from slhsp.config import Config
+from slhsp.methods import Log, Method
+
+POLICY, LABELER, LABELS = "policy", "labeler", "labels"
+STAGES: dict[str, tuple[str, ...]] = {
+    "seq2seq": (POLICY,),
+    "seq2seq2seq": ("separator", POLICY, "describer"),
+    "pseudo_label": ("separator", "segment", LABELER, LABELS, POLICY, "describer"),
+}
+
+
+def _train(config: Config, run_dir: Path, stages: tuple[str, ...], log: Log) -> dict[str, Any]:
+    from slhsp.baselines.stages import train_baseline
+
+    return train_baseline(config, run_dir, stages, log=log)
+
+
+def _loader(method: str) -> Any:
+    def load(run_dir: Path, device: str, config: Any, with_planner: bool) -> Any:
+        from slhsp.baselines.agent import load_baseline
+
+        return load_baseline(run_dir, method, device, config, with_planner=with_planner)
+
+    return load
+
+
+def _offline_predictor(run_dir: Path, sources: Sequence[str]) -> Any:
+    from slhsp.baselines.agent import policy_predictor
+
+    return policy_predictor(run_dir, sources)
+
+
+def _record(
+    name: str, display_name: str, offline: tuple[str, ...], low_level: tuple[str, ...]
+) -> Method:
+    """A baseline whose offline part needs ``offline`` trained, its subtasks ``low_level``
+    and its tasks every stage."""
+    stages = STAGES[name]
+    reads = (POLICY,) if name == "seq2seq" else ("separator", POLICY)
+    return Method(
+        name=name,
+        display_name=display_name,
+        stages=stages,
+        train=_train,
+        load_policy=_loader(name),
+        offline_predictor=_offline_predictor,
+        training_stages={
+            "offline": offline,
+            "subtasks": low_level,
+            "tasks": stages,
+        },
+        inference_stages={
+            "offline": (POLICY,),
+            "subtasks": reads,
+            "tasks": reads + (("describer",) if "describer" in stages else ()),
+        },
+        sources=INSTRUCTION_SOURCES,
+        output_files={"segment": "segments.json", LABELS: "pseudo_labels.json"}
+        if name == "pseudo_label"
+        else {},
+    )
+
+
+_LABELLED = ("separator", "segment", LABELER, LABELS, POLICY)
+SEQ2SEQ = _record("seq2seq", "seq2seq", (POLICY,), (POLICY,))
+SEQ2SEQ2SEQ = _record("seq2seq2seq", "seq2seq2seq", (POLICY,), ("separator", POLICY))
+PSEUDO_LABEL = _record("pseudo_label", "pseudo-label", _LABELLED, _LABELLED)

@@ -1,0 +1,50 @@
+"""`slhsp data make`: one split's episode store of any registered environment."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from slhsp.cli.errors import fail, user_errors
+
+
+def register(app: typer.Typer) -> None:
+    """Add the `make` command to the `data` group ``app``."""
+    app.command("make")(make)
+
+
+def make(
+    settings: list[str] = typer.Argument(
+        None,
+        help="the environment's settings as key=value (BabyAI: level=BossLevel "
+        "episodes=200 seed=1; ALFRED: limit=N skip_bad=true)",
+    ),
+    env: str = typer.Option(..., "--env", help="a registered environment (babyai, alfred, ...)"),
+    split: str = typer.Option(..., "--split", help="one of the environment's splits"),
+    out: Path = typer.Option(..., "--out", help="episode store to write (.npz)"),
+    root: Path | None = typer.Option(None, "--root", help="the environment's data root"),
+    workers: int | None = typer.Option(None, "--workers", min=1, help="processes"),
+    progress: bool = typer.Option(True, "--progress/--no-progress", help="progress bars"),
+) -> None:
+    """Build a split with the environment's own data builder (its ``EnvSpec``)."""
+    import yaml
+
+    from slhsp.envs.spec import DataRequest
+    from slhsp.registry import find_env
+
+    values = {}
+    for item in settings or []:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            fail(f"setting {item!r}: expected key=value")
+        values[key] = yaml.safe_load(value)
+    with user_errors(ValueError, OSError):
+        spec = find_env(env)
+        if split not in spec.splits:
+            raise ValueError(f"--split {split!r}: {env} has {', '.join(spec.splits)}")
+        request = DataRequest(split, out, str(root) if root else None, workers, progress, values)
+        lines = spec.build_data(request, lambda line: typer.echo(line, err=True))
+    for line in lines:
+        typer.echo(line)
+    typer.echo(f"wrote {out}")

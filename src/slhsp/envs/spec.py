@@ -1,0 +1,97 @@
+"""What the rest of the package needs to know about an environment: one ``EnvSpec`` record.
+
+Each environment package defines one (``slhsp.envs.babyai.spec.BABYAI``,
+``slhsp.envs.alfred.spec.ALFRED``); :func:`slhsp.registry.find_env` finds it by name, the
+built-in ones and any a plugin declares under the ``slhsp.envs`` entry-point group. Training
+reads its spaces, ``slhsp data make`` and the experiments its data builder and store names,
+evaluation its ``make`` and navigators, the tables its split names, ``slhsp plot trajectory``
+its renderer.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from slhsp.data.episode import Episode, Subtask
+from slhsp.envs.base import ActionSpace, Environment, ObservationSpec
+
+Log = Callable[[str], None]
+
+
+@dataclass(frozen=True)
+class DataRequest:
+    """One episode store to build: a split into ``out``, with the environment's settings."""
+
+    split: str
+    out: Path
+    root: str | None = None  # the environment's data root, where it reads one
+    workers: int | None = None
+    progress: bool = True
+    settings: Mapping[str, Any] = field(default_factory=dict)
+
+
+Renderer = Callable[[Episode, Sequence[tuple[int, int]], Sequence[Subtask], str, Path,
+                     str | None], None]  # fmt: skip
+"""``(episode, actions taken, instruction spans, title, png path, data root)``: draws one
+agent episode into the png path."""
+
+
+def _no_check(root: str | None) -> None:
+    """Nothing to check."""
+
+
+def _split_file(split: str, settings: Mapping[str, Any]) -> str:
+    return f"{split}.npz"
+
+
+@dataclass(frozen=True)
+class EnvSpec:
+    """An environment: its spaces, how to make it, its data and what else it offers."""
+
+    name: str
+    description: str
+    observation: ObservationSpec
+    action: ActionSpace
+    make: Callable[[int, str | None, str], list[Environment]]
+    """``(count, data root, navigator)`` -> independent environments."""
+    build_data: Callable[[DataRequest, Log], list[str]]
+    """Build one split's episode store; returns summary lines."""
+    splits: tuple[str, ...]
+    """Its split names, ``train`` first."""
+    main_split: str
+    """The split of single-split experiments (tables 3 and 4, figures 4-6)."""
+    task_splits: tuple[str, ...]
+    """Table 2's splits, in column order."""
+    navigators: tuple[str, ...] = ()
+    """The "+nav" navigators (the first is the default); none: "+nav" is an error."""
+    check: Callable[[str | None], None] = _no_check
+    """Fail early, with a clear message, when the environment's data is missing."""
+    store_name: Callable[[str, Mapping[str, Any]], str] = _split_file
+    """The store file of a split under an experiment's data folder."""
+    data_settings: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    """Default settings per split for ``build_data`` in experiments."""
+    render: Renderer | None = None
+
+    def __post_init__(self) -> None:
+        if not self.splits or self.splits[0] != "train":
+            raise ValueError(f"environment {self.name!r}: its splits must start with 'train'")
+        unknown = {self.main_split, *self.task_splits} - set(self.splits)
+        if unknown:
+            raise ValueError(f"environment {self.name!r}: unknown split(s) {sorted(unknown)}")
+
+    @property
+    def has_navigator(self) -> bool:
+        """Whether "+nav" means anything here."""
+        return bool(self.navigators)
+
+    def environments(
+        self, count: int, root: str | None = None, navigator: str = ""
+    ) -> list[Environment]:
+        """``count`` environments navigating with ``navigator`` (default: the first one)."""
+        if navigator and navigator not in self.navigators:
+            known = ", ".join(self.navigators) or "none"
+            raise ValueError(f"unknown navigator {navigator!r} for {self.name}; known: {known}")
+        return self.make(count, root, navigator or (self.navigators[0] if self.navigators else ""))
