@@ -21,6 +21,7 @@ demo: $(STAMP)
 ## Run the test suite (the README's test command; CI calls exactly this).
 test: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/lint-imports
 	$(BIN)/python -m pytest -q
 
 ## Run the slow tests too (fuzzing, full-split replays, distributed training).
@@ -29,6 +30,7 @@ test-slow: $(STAMP)
 
 lint: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/lint-imports
 	$(BIN)/ruff format --check src tests benchmarks
 
 format: $(STAMP)

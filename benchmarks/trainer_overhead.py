@@ -17,8 +17,8 @@ import torch
 
 from slhsp.config import StageConfig, TrainerConfig
 from slhsp.data.batching import pad_sequences, padding_mask
+from slhsp.models.loss import LossOutput
 from slhsp.training.throughput import trainer_overhead
-from slhsp.training.trainer import LossOutput
 
 VOCAB = 32
 

@@ -40,7 +40,7 @@ class DataConfig(_Section):
     )
     split_seed: int | None = Field(None, description="seed of the sparse split (None: run seed)")
     max_episodes: int | None = Field(None, ge=1, description="use only the first N train episodes")
-    # the figures each stage writes to metrics.json are computed on these episodes
+    # the metrics each stage writes to metrics.json are computed on these episodes
     max_valid_episodes: int | None = Field(None, ge=1, description="first N per valid split")
 
     @field_validator("env")

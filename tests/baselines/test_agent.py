@@ -184,7 +184,8 @@ def test_seq2seq_learns_to_take_the_environment_s_stop_action(stop_run: Path) ->
     assert figures["stop_at_end"] >= 90.0 and figures["stop_before_end"] <= 10.0
     episodes = SYNTHETIC_TRAIN[:16]
     examples = conditioned_examples(episodes, agent.controller.texts, None, stop)
-    at_end = [int(a[-1]) for a, _ in predict_steps(agent.controller.policy, examples, agent.space, "cpu")]
+    predicted = predict_steps(agent.controller.policy, examples, agent.space, "cpu")
+    at_end = [int(a[-1]) for a, _ in predicted]
     state = agent.start([e.goal for e in episodes])
     taken = {}
     for t in range(max(len(e) for e in episodes) + 1):  # the expert's steps, then the policy's

@@ -16,8 +16,8 @@ from typing import Any
 
 import torch
 
+from slhsp.models.loss import LossOutput
 from slhsp.training import checkpoint
-from slhsp.training.trainer import LossOutput
 from tests.training import toy_problem
 
 

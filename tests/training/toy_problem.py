@@ -11,7 +11,7 @@ from safetensors.torch import load_file
 
 from slhsp.config import StageConfig, TrainerConfig
 from slhsp.data.batching import pad_sequences, padding_mask
-from slhsp.training.trainer import LossOutput
+from slhsp.models.loss import LossOutput
 
 N_FEATURES = 4
 

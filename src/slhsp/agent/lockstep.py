@@ -23,11 +23,17 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from slhsp.agent.parts import Controller, Planner, PrefixBatch, Terminator
+from slhsp.agent.parts import (
+    Controller,
+    Planner,
+    Terminator,
+    observation_tensor,
+    prefix_batch,
+    with_forced,
+)
+from slhsp.agent.planners import assign_instructions
 from slhsp.agent.policy import (
-    END_OF_PLAN,
     MAX_SUBTASK_STEPS,
-    MAX_SUBTASKS,
     STOP_ACTION,
     STOPPED,
     SUBTASK_DONE,
@@ -38,7 +44,6 @@ from slhsp.agent.policy import (
 from slhsp.config import AgentConfig
 from slhsp.data.episode import NO_ARGUMENT, Episode
 from slhsp.envs.base import ActionSpace, ObservationSpec
-from slhsp.training.examples import StepsExample, collate_steps, segment_ids
 
 
 class LockstepAgent:
@@ -98,7 +103,7 @@ class LockstepAgent:
         self, state: AgentState, prefixes: list[Prefix | None], instructions: Sequence[str] | None
     ) -> None:
         """Run the expert prefixes through the controller and terminator in one batched pass."""
-        batch = self._prefix_batch(prefixes, instructions)
+        batch = prefix_batch(prefixes, instructions, self.observation.shape, self.device)
         self.controller.feed(state.controller, state.goals, batch)
         self.terminator.feed(state.terminator, batch)
         last = (torch.as_tensor(batch.lengths, device=self.device) - 1).clamp(min=0)
@@ -110,42 +115,6 @@ class LockstepAgent:
         )
         state.steps[:] = batch.lengths
 
-    def _prefix_batch(
-        self, prefixes: list[Prefix | None], instructions: Sequence[str] | None
-    ) -> PrefixBatch:
-        shape = tuple(self.observation.shape)
-        blank = StepsExample(np.zeros((1, *shape)), np.zeros(1, np.int64), np.full(1, NO_ARGUMENT))
-        examples, segments, texts, lengths = [], [], [], []
-        for i, prefix in enumerate(prefixes):
-            if prefix is None or len(prefix) == 0:  # one padded step, hidden by the mask
-                examples.append(blank)
-                segments.append(torch.zeros(1, dtype=torch.long))
-                texts.append([""])
-                lengths.append(0)
-                continue
-            ends = prefix.segment_ends
-            current = (instructions[i] if instructions is not None else None) or ""
-            known = prefix.instructions
-            examples.append(StepsExample(prefix.observations, prefix.actions, prefix.arguments))
-            segments.append(torch.from_numpy(segment_ids(ends, len(prefix))))
-            texts.append([known[j] if j < len(known) else current for j in range(len(ends))])
-            lengths.append(len(prefix))
-        batch = {k: v.to(self.device) for k, v in collate_steps(examples).items()}
-        has = torch.as_tensor(lengths, device=self.device) > 0
-        valid = batch["step_valid"] & has[:, None]
-        segs = torch.nn.utils.rnn.pad_sequence(segments, batch_first=True, padding_value=-1)
-        actions = batch["actions"]
-        return PrefixBatch(
-            observations=batch["observations"],
-            actions=actions,
-            arguments=batch["arguments"],
-            valid=valid,
-            positions=torch.arange(actions.shape[1], device=self.device).expand_as(actions),
-            segments=torch.where(valid, segs.to(self.device), -1),
-            lengths=lengths,
-            texts=texts,
-        )
-
     # ---- planning ---------------------------------------------------------------------------
 
     def plan(self, state: AgentState) -> list[str | None]:
@@ -153,32 +122,10 @@ class LockstepAgent:
 
         An episode whose plan is over (or too long) is marked done here.
         """
-        need = [i for i in state.running if state.needs_instruction[i]]
-        if not need:
-            return list(state.instructions)
-        assert self.planner is not None
-        unplanned = [i for i in need if not self._planned_next_known(state, i)]
-        if unplanned:
-            texts = self.planner.next_instructions(
-                [state.goals[i] for i in unplanned], [state.plans[i] for i in unplanned]
-            )
-            for i, text in zip(unplanned, texts, strict=True):
-                state.planned[i] = [*state.plans[i], text]
-        fresh = []
-        for i in need:
-            text = state.planned[i][len(state.plans[i])]
-            if text is None:
-                self._finish(state, i, END_OF_PLAN)
-            elif len(state.plans[i]) >= self.config.max_subtasks:
-                self._finish(state, i, MAX_SUBTASKS)
-            else:
-                state.plans[i].append(text)
-                state.instructions[i] = text
-                state.needs_instruction[i] = False
-                state.subtask_steps[i] = 0
-                fresh.append(i)
-        if fresh:
-            self._condition(state, fresh)
+        if self.planner is not None:
+            fresh = assign_instructions(state, self.planner, self.config.max_subtasks)
+            if fresh:
+                self._condition(state, fresh)
         return list(state.instructions)
 
     def set_plans(self, state: AgentState, plans: Sequence[Sequence[str]]) -> None:
@@ -191,10 +138,6 @@ class LockstepAgent:
         state.planned = [
             [*done, *plan, None] for done, plan in zip(state.plans, plans, strict=True)
         ]
-
-    def _planned_next_known(self, state: AgentState, i: int) -> bool:
-        planned, done = state.planned[i], state.plans[i]
-        return len(planned) > len(done) and planned[: len(done)] == done
 
     # ---- acting -----------------------------------------------------------------------------
 
@@ -227,7 +170,7 @@ class LockstepAgent:
         if missing:
             raise ValueError(f"no observation for running episode(s) {missing}")
         with torch.inference_mode():
-            obs = self._observations(observations, rows)[:, None]
+            obs = observation_tensor(observations, rows, self.observation, self.device)[:, None]
             positions = torch.as_tensor(state.steps[rows], device=self.device)[:, None]
             chosen, chosen_args, forced = self._decide(
                 state, obs, positions, forced_actions, forced_arguments
@@ -251,7 +194,7 @@ class LockstepAgent:
         if stop is not None:
             for i in np.flatnonzero(actions == stop):
                 if not state.done[i]:
-                    self._finish(state, int(i), STOP_ACTION)
+                    state.finish(int(i), STOP_ACTION)
         return actions, arguments
 
     def _decide(
@@ -272,16 +215,9 @@ class LockstepAgent:
         if argument_logits is not None:
             greedy = argument_logits[:, 0].argmax(-1)
             chosen_args = torch.where(self.takes_argument[chosen], greedy, chosen_args)
-        forced = np.zeros(len(rows), dtype=bool)
-        if forced_actions is not None:
-            wanted = np.asarray(forced_actions, dtype=np.int64)[rows]
-            forced = wanted >= 0
-            given = np.full(len(rows), NO_ARGUMENT, dtype=np.int64)
-            if forced_arguments is not None:
-                given = np.asarray(forced_arguments, dtype=np.int64)[rows]
-            use = torch.as_tensor(forced, device=self.device)
-            chosen = torch.where(use, torch.as_tensor(wanted, device=self.device), chosen)
-            chosen_args = torch.where(use, torch.as_tensor(given, device=self.device), chosen_args)
+        chosen, chosen_args, forced = with_forced(
+            chosen, chosen_args, rows, forced_actions, forced_arguments
+        )
         state.controller.previous_action, state.controller.previous_argument = chosen, chosen_args
         return chosen, chosen_args, forced
 
@@ -291,7 +227,7 @@ class LockstepAgent:
         """Mark episodes as finished by the caller (environment done or over its limits)."""
         for i in episodes:
             if not state.done[i]:
-                self._finish(state, i, reason)
+                state.finish(i, reason)
 
     def end_subtask(self, state: AgentState, episodes: Sequence[int]) -> None:
         """End the current subtask of these episodes (the next ``act`` plans the next one)."""
@@ -334,14 +270,9 @@ class LockstepAgent:
         state.subtask_ended[i] = True
         state.note_subtask_end(i, reason)
         if state.low_level:
-            self._finish(state, i, reason)
+            state.finish(i, reason)
         else:
             state.needs_instruction[i] = True
-
-    def _finish(self, state: AgentState, i: int, reason: str) -> None:
-        state.done[i] = True
-        state.reasons[i] = reason
-        state.needs_instruction[i] = False
 
     def _compact(self, state: AgentState) -> None:
         """Drop finished episodes from the parts' rows."""
@@ -365,11 +296,3 @@ class LockstepAgent:
                 state.controller, which, [state.goals[i] for i in chosen],
                 [state.instructions[i] or "" for i in chosen],
             )  # fmt: skip
-
-    def _observations(
-        self, observations: Sequence[np.ndarray | None] | np.ndarray, rows: Sequence[int]
-    ) -> Tensor:
-        stacked = np.stack([np.asarray(observations[i]) for i in rows])
-        if self.observation.kind == "categorical":
-            return torch.as_tensor(stacked.astype(np.int64, copy=False), device=self.device)
-        return torch.as_tensor(stacked, dtype=torch.float32, device=self.device)

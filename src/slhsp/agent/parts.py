@@ -25,9 +25,11 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from slhsp.agent.policy import Predictions
-from slhsp.data.episode import Episode
+from slhsp.agent.policy import Predictions, Prefix
+from slhsp.data.episode import NO_ARGUMENT, Episode
+from slhsp.envs.base import ObservationSpec
 from slhsp.models.blocks import KVCache
+from slhsp.training.examples import StepsExample, collate_steps, segment_ids
 
 
 @dataclass
@@ -163,3 +165,79 @@ class NoTerminator:
     ) -> np.ndarray:  # fmt: skip
         """Zero for every row."""
         return np.zeros(actions.shape[0], dtype=np.float32)
+
+
+def prefix_batch(
+    prefixes: Sequence[Prefix | None],
+    instructions: Sequence[str] | None,
+    shape: Sequence[int],
+    device: torch.device,
+) -> PrefixBatch:
+    """The expert prefixes of a batch of episodes, padded, with each segment's text."""
+    blank = StepsExample(np.zeros((1, *shape)), np.zeros(1, np.int64), np.full(1, NO_ARGUMENT))
+    examples, segments, texts, lengths = [], [], [], []
+    for i, prefix in enumerate(prefixes):
+        if prefix is None or len(prefix) == 0:  # one padded step, hidden by the mask
+            examples.append(blank)
+            segments.append(torch.zeros(1, dtype=torch.long))
+            texts.append([""])
+            lengths.append(0)
+            continue
+        ends = prefix.segment_ends
+        current = (instructions[i] if instructions is not None else None) or ""
+        known = prefix.instructions
+        examples.append(StepsExample(prefix.observations, prefix.actions, prefix.arguments))
+        segments.append(torch.from_numpy(segment_ids(ends, len(prefix))))
+        texts.append([known[j] if j < len(known) else current for j in range(len(ends))])
+        lengths.append(len(prefix))
+    batch = {k: v.to(device) for k, v in collate_steps(examples).items()}
+    has = torch.as_tensor(lengths, device=device) > 0
+    valid = batch["step_valid"] & has[:, None]
+    segs = torch.nn.utils.rnn.pad_sequence(segments, batch_first=True, padding_value=-1)
+    actions = batch["actions"]
+    return PrefixBatch(
+        observations=batch["observations"],
+        actions=actions,
+        arguments=batch["arguments"],
+        valid=valid,
+        positions=torch.arange(actions.shape[1], device=device).expand_as(actions),
+        segments=torch.where(valid, segs.to(device), -1),
+        lengths=lengths,
+        texts=texts,
+    )
+
+
+def observation_tensor(
+    observations: Sequence[np.ndarray | None] | np.ndarray,
+    rows: Sequence[int],
+    spec: ObservationSpec,
+    device: torch.device,
+) -> Tensor:
+    """The observations of ``rows`` stacked as the networks read them ([R, ...])."""
+    stacked = np.stack([np.asarray(observations[i]) for i in rows])
+    if spec.kind == "categorical":
+        return torch.as_tensor(stacked.astype(np.int64, copy=False), device=device)
+    return torch.as_tensor(stacked, dtype=torch.float32, device=device)
+
+
+def with_forced(
+    chosen: Tensor,
+    chosen_args: Tensor,
+    rows: Sequence[int],
+    forced_actions: Sequence[int] | None,
+    forced_arguments: Sequence[int] | None,
+) -> tuple[Tensor, Tensor, np.ndarray]:
+    """The chosen actions with the forced ones (``>= 0``) in their place, and which were."""
+    forced = np.zeros(len(rows), dtype=bool)
+    if forced_actions is None:
+        return chosen, chosen_args, forced
+    device = chosen.device
+    wanted = np.asarray(forced_actions, dtype=np.int64)[list(rows)]
+    forced = wanted >= 0
+    given = np.full(len(rows), NO_ARGUMENT, dtype=np.int64)
+    if forced_arguments is not None:
+        given = np.asarray(forced_arguments, dtype=np.int64)[list(rows)]
+    use = torch.as_tensor(forced, device=device)
+    chosen = torch.where(use, torch.as_tensor(wanted, device=device), chosen)
+    chosen_args = torch.where(use, torch.as_tensor(given, device=device), chosen_args)
+    return chosen, chosen_args, forced

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+from slhsp.agent.parts import Planner
+from slhsp.agent.policy import END_OF_PLAN, MAX_SUBTASKS, AgentState
 from slhsp.models.describer import Describer
 
 PLAN_BATCH = 256
@@ -66,3 +68,38 @@ class GoalPlanner:
     ) -> list[str | None]:
         """The goal."""
         return list(goals)
+
+
+def assign_instructions(state: AgentState, planner: Planner, max_subtasks: int) -> list[int]:
+    """Give each running episode that needs one its next instruction (from the plan written
+    ahead, else the planner); end those whose plan is over or too long. Returns the episodes
+    that got a new instruction."""
+    need = [i for i in state.running if state.needs_instruction[i]]
+    if not need:
+        return []
+    unplanned = [i for i in need if not _next_known(state, i)]
+    if unplanned:
+        texts = planner.next_instructions(
+            [state.goals[i] for i in unplanned], [state.plans[i] for i in unplanned]
+        )
+        for i, text in zip(unplanned, texts, strict=True):
+            state.planned[i] = [*state.plans[i], text]
+    fresh = []
+    for i in need:
+        text = state.planned[i][len(state.plans[i])]
+        if text is None:
+            state.finish(i, END_OF_PLAN)
+        elif len(state.plans[i]) >= max_subtasks:
+            state.finish(i, MAX_SUBTASKS)
+        else:
+            state.plans[i].append(text)
+            state.instructions[i] = text
+            state.needs_instruction[i] = False
+            state.subtask_steps[i] = 0
+            fresh.append(i)
+    return fresh
+
+
+def _next_known(state: AgentState, i: int) -> bool:
+    planned, done = state.planned[i], state.plans[i]
+    return len(planned) > len(done) and planned[: len(done)] == done

@@ -109,6 +109,12 @@ class AgentState:
         """Indices of the episodes still running."""
         return [i for i in range(len(self.goals)) if not self.done[i]]
 
+    def finish(self, i: int, reason: str) -> None:
+        """End episode i for ``reason``."""
+        self.done[i] = True
+        self.reasons[i] = reason
+        self.needs_instruction[i] = False
+
     def note_subtask_end(self, i: int, cause: str) -> None:
         """Record why episode i's current subtask ended."""
         if len(self.subtask_causes) < len(self.goals):

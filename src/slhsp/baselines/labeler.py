@@ -24,10 +24,10 @@ from slhsp.config import Config
 from slhsp.data.batching import pad_sequences
 from slhsp.data.episode import Episode
 from slhsp.models.describer import Describer
+from slhsp.models.loss import LossOutput
 from slhsp.models.observation import StepEmbedding
 from slhsp.training.examples import StepsExample, collate_steps, collate_text
 from slhsp.training.run import Spaces
-from slhsp.training.trainer import LossOutput
 
 GOAL, STEP = 0, 1
 

@@ -26,9 +26,9 @@ from slhsp.config import ModelConfig
 from slhsp.envs.base import ActionSpace, ObservationSpec
 from slhsp.models.blocks import KVCache, Transformer, causal_mask, sinusoid
 from slhsp.models.language import LanguageEncoder
+from slhsp.models.loss import LossOutput
 from slhsp.models.observation import ActionEmbedding, build_observation_encoder, previous_actions
 from slhsp.models.skills import action_accuracy, action_nll
-from slhsp.training.trainer import LossOutput
 
 
 class TextConditionedPolicy(nn.Module):
@@ -117,13 +117,13 @@ class TextConditionedPolicy(nn.Module):
         actions, arguments, step_valid = batch["actions"], batch["arguments"], batch["step_valid"]
         action_logits, argument_logits = self.decode(batch)
         nll = action_nll(action_logits, argument_logits, actions, arguments, step_valid)
-        figures = action_accuracy(action_logits, argument_logits, actions, arguments, step_valid)
+        metrics = action_accuracy(action_logits, argument_logits, actions, arguments, step_valid)
         return LossOutput(
             total=nll,
             count=step_valid.sum(),
             metrics={
-                "action_accuracy": figures["action_correct"],
-                "exact_accuracy": figures["exact_correct"],
+                "action_accuracy": metrics["action_correct"],
+                "exact_accuracy": metrics["exact_correct"],
             },
         )
 

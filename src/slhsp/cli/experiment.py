@@ -17,8 +17,10 @@ def register(app: typer.Typer) -> None:
 
 
 def experiment(
-    name: str = typer.Argument(..., help="table2, table3, table4, fig4, fig5 or fig6"),
-    env: str = typer.Option(..., "--env", help="alfred or babyai"),
+    name: str = typer.Argument(
+        ..., help="table2, table3, table4, ladder, compare, fig4, fig5 or fig6"
+    ),
+    env: str = typer.Option(..., "--env", help="an environment: alfred, babyai or a plugin's"),
     preset: str = typer.Option(..., "--preset", help="config preset (cpu, babyai, ...) or YAML"),
     seeds: int = typer.Option(1, "--seeds", min=1, help="run seeds 0 .. K-1"),
     out: Path = typer.Option(Path("results"), "--out", help="results folder"),

@@ -2,7 +2,7 @@
 
 A step matches when the predicted action is the expert's and, for an interaction, the predicted
 object class is the expert's too (Eq. 12). Matches are counted per ground-truth subtask
-(``ActionMatch``), so the figures come overall and per subtask kind.
+(``ActionMatch``), so the metrics come overall and per subtask kind.
 """
 
 from __future__ import annotations

@@ -62,7 +62,7 @@ class EnvSpec:
     splits: tuple[str, ...]
     """Its split names, ``train`` first."""
     main_split: str
-    """The split of single-split experiments (tables 3 and 4, figures 4-6)."""
+    """The split of single-split experiments (tables 3 and 4, metrics 4-6)."""
     task_splits: tuple[str, ...]
     """Table 2's splits, in column order."""
     navigators: tuple[str, ...] = ()

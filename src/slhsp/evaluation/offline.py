@@ -3,7 +3,7 @@
 The policy predicts the action (and object class) at every step of each expert episode given
 the expert history (``Policy.teacher_forced``, or a method's offline predictor that loads only
 the networks this needs). Matches are counted per ground-truth subtask
-(:func:`slhsp.data.matching.action_matches`), so the figures come overall and per subtask kind.
+(:func:`slhsp.data.matching.action_matches`), so the metrics come overall and per subtask kind.
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ def policy_teacher_forced(policy: Policy) -> TeacherForced:
 
 @dataclass(frozen=True)
 class OfflineResult:
-    """``v_exact`` figures of one instruction source, and the per-episode matches."""
+    """``v_exact`` metrics of one instruction source, and the per-episode matches."""
 
     source: str
     metrics: dict[str, float]

@@ -1,7 +1,7 @@
-"""The files an evaluation writes into ``RUN/eval/``: JSON of every figure, JSONL, Markdown.
+"""The files an evaluation writes into ``RUN/eval/``: JSON of every metric, JSONL, Markdown.
 
 ``<name>.json`` holds one section per part that was evaluated (``offline``, ``tasks``,
-``subtasks``), each with its figures, counts, seconds and a fingerprint of what produced it
+``subtasks``), each with its metrics, counts, seconds and a fingerprint of what produced it
 (run weights, episode store, options), plus the command and seeds. ``<name>.jsonl`` holds one
 line per outcome (``{"section": "tasks", ...}``: each task episode, each subtask, each offline
 episode and instruction source). ``<name>.md`` is the Markdown table that the command prints.
@@ -116,12 +116,12 @@ def markdown(report: Mapping[str, Any]) -> str:
 
 def _offline_lines(section: Mapping[str, Any]) -> list[str]:
     sources = section["sources"]
-    kinds = ordered_kinds(k for figures in sources.values() for k in kinds_of(figures))
+    kinds = ordered_kinds(k for values in sources.values() for k in kinds_of(values))
     rows = [
-        [source, _number(figures.get("v_exact"))]
-        + [_number(figures.get(f"kind/{k}")) for k in kinds]
-        + [_number(figures.get("steps"))]
-        for source, figures in sources.items()
+        [source, _number(values.get("v_exact"))]
+        + [_number(values.get(f"kind/{k}")) for k in kinds]
+        + [_number(values.get("steps"))]
+        for source, values in sources.items()
     ]
     return [
         "## Offline: v_exact (% of expert steps matched under teacher forcing, Eq. 12)",
@@ -139,8 +139,8 @@ _TASK_COLUMNS = ("episodes", "v_task", "v_task_plw", "gc", "gc_plw", "mean_steps
 def _task_lines(section: Mapping[str, Any], nav: bool) -> list[str]:
     header = ["task type", "episodes", "v_task", "PLW", "GC", "PLW GC", "mean steps"]
     groups = {"all": section["metrics"], **section.get("by_type", {})}
-    rows = [[name] + [_number(figures.get(c)) for c in _TASK_COLUMNS]
-            for name, figures in groups.items()]  # fmt: skip
+    rows = [[name] + [_number(values.get(c)) for c in _TASK_COLUMNS]
+            for name, values in groups.items()]  # fmt: skip
     reasons = ", ".join(f"{k} {v}" for k, v in section.get("end_reasons", {}).items())
     failures = section.get("failures", {})
     verdicts = ", ".join(f"{k} {v}" for k, v in failures.get("verdicts", {}).items())
@@ -163,14 +163,14 @@ def _task_lines(section: Mapping[str, Any], nav: bool) -> list[str]:
 
 
 def _subtask_lines(section: Mapping[str, Any]) -> list[str]:
-    figures = section["metrics"]
-    kinds = kinds_of(figures)
+    values = section["metrics"]
+    kinds = kinds_of(values)
     header = [*kinds, "all", "mean over kinds"]
     rows = [
-        [_number(figures.get(f"kind/{k}")) for k in kinds]
-        + [_number(figures.get("v_subtask")), _number(figures.get("v_subtask_mean_over_kinds"))],
-        [_number(figures.get(f"count/{k}")) for k in kinds]
-        + [_number(figures.get("subtasks")), ""],
+        [_number(values.get(f"kind/{k}")) for k in kinds]
+        + [_number(values.get("v_subtask")), _number(values.get("v_subtask_mean_over_kinds"))],
+        [_number(values.get(f"count/{k}")) for k in kinds]
+        + [_number(values.get("subtasks")), ""],
     ]
     reasons = ", ".join(f"{k} {v}" for k, v in section.get("end_reasons", {}).items())
     return [

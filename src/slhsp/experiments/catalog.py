@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from slhsp.experiments import figures, ladder, tables
+from slhsp.experiments import compare, figures, ladder, tables
 from slhsp.experiments.sweep import Experiment
 
 EXPERIMENTS: dict[str, Experiment] = {
@@ -31,6 +31,12 @@ EXPERIMENTS: dict[str, Experiment] = {
             "v_task, GC and PLW with oracles for the plan, boundaries and manipulation (+nav)",
             ladder.ladder_evaluations,
             ladder.write_ladder,
+        ),
+        Experiment(
+            "compare",
+            "every registered method (plugins too) at 10 % annotation: v_exact, v_subtask, v_task",
+            compare.compare_evaluations,
+            compare.write_compare,
         ),
         Experiment(
             "fig4",

@@ -11,7 +11,7 @@ part of one run on one split:
 - ``tsne``: skill-prior and skill-posterior samples (Figure 5), computed when plotting.
 
 Each part needs some training stages (:func:`training_stages`: what must be trained first)
-and reads some networks (:func:`inference_stages`: the weights its figures depend on). A run
+and reads some networks (:func:`inference_stages`: the weights its results depend on). A run
 is trained only up to what its evaluations need; offline ``v_exact`` with plan texts needs no
 describer (SLHSP up to ``prior``, seq2seq2seq only its ``policy``, pseudo-label up to
 ``policy``).
@@ -122,7 +122,7 @@ def training_stages(method: str, part: str) -> tuple[str, ...]:
 
 
 def inference_stages(method: str, part: str) -> tuple[str, ...]:
-    """The trained networks whose weights ``part``'s figures depend on."""
+    """The trained networks whose weights ``part``'s results depend on."""
     return find_method(method).inference_stages[part]
 
 

@@ -1,4 +1,4 @@
-"""Reading finished evaluations back: one run's figures, or a setting's figures over seeds."""
+"""Reading finished evaluations back: one run's metrics, or a setting's metrics over seeds."""
 
 from __future__ import annotations
 
@@ -11,22 +11,22 @@ from slhsp.experiments.setup import Setup
 
 
 class Results:
-    """The figures of a setup's finished evaluations (each file read once)."""
+    """The metrics of a setup's finished evaluations (each file read once)."""
 
     def __init__(self, setup: Setup) -> None:
         self.setup = setup
         self._cache: dict[EvalSpec, dict[str, Any] | None] = {}
 
     def metrics(self, evaluation: EvalSpec) -> dict[str, Any] | None:
-        """The figures of one evaluation (None when it is not done)."""
+        """The metrics of one evaluation (None when it is not done)."""
         if evaluation not in self._cache:
             self._cache[evaluation] = metrics_of(self.setup, evaluation)
         return self._cache[evaluation]
 
     def value(self, evaluation: EvalSpec, key: str) -> float | None:
-        """One figure of one evaluation (None when missing)."""
-        figures = self.metrics(evaluation)
-        value = figures.get(key) if figures else None
+        """One metric of one evaluation (None when missing)."""
+        values = self.metrics(evaluation)
+        value = values.get(key) if values else None
         return float(value) if isinstance(value, int | float) else None
 
     def summary(
@@ -38,7 +38,7 @@ class Results:
         nav: str = "",
         oracles: tuple[str, ...] = (),
     ) -> Summary:
-        """One figure of a (method, seg, ann) setting over the setup's seeds."""
+        """One metric of a (method, seg, ann) setting over the setup's seeds."""
         method, seg, ann = setting
         return summarize(
             (

@@ -86,7 +86,7 @@ def footer_lines(setup: Setup, extra: Sequence[str] = ()) -> list[str]:
     if setup.env == "alfred":
         lines.append(paper.NOTE)
     else:
-        lines.append("BabyAI is not in the paper: no paper numbers.")
+        lines.append(f"The paper has no {setup.env} results: no paper numbers.")
     return lines + list(extra)
 
 

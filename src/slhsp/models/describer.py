@@ -31,7 +31,7 @@ from transformers import (
 from slhsp.config import DescriberConfig
 from slhsp.data.batching import pad_sequences, padding_mask
 from slhsp.data.text import END_OF_PLAN
-from slhsp.training.trainer import LossOutput
+from slhsp.models.loss import LossOutput
 
 IGNORE = -100
 

@@ -14,7 +14,7 @@ from torch.distributions import Normal
 from slhsp.config import ModelConfig
 from slhsp.models.blocks import GaussianHead, gaussian_kl, masked_mean
 from slhsp.models.language import LanguageEncoder
-from slhsp.training.trainer import LossOutput
+from slhsp.models.loss import LossOutput
 
 
 class SkillPrior(nn.Module):

@@ -21,8 +21,8 @@ from slhsp.config import ModelConfig
 from slhsp.envs.base import ActionSpace, ObservationSpec
 from slhsp.models.blocks import KVCache, causal_mask
 from slhsp.models.language import MultimodalEncoder
+from slhsp.models.loss import LossOutput
 from slhsp.models.observation import StepEmbedding
-from slhsp.training.trainer import LossOutput
 
 
 class Separator(nn.Module):

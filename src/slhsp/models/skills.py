@@ -32,12 +32,12 @@ from slhsp.data.episode import NO_ARGUMENT
 from slhsp.envs.base import ActionSpace, ObservationSpec
 from slhsp.models.blocks import GaussianHead, KVCache, Transformer, causal_mask, sinusoid
 from slhsp.models.language import MultimodalEncoder
+from slhsp.models.loss import LossOutput
 from slhsp.models.observation import (
     ActionEmbedding,
     build_observation_encoder,
     previous_actions,
 )
-from slhsp.training.trainer import LossOutput
 
 KLEstimator = Literal["analytic", "sample"]
 
@@ -266,15 +266,15 @@ class SkillModel(nn.Module):
             observations, actions, arguments, step_valid, z, segments, observation_features=features
         )
         nll = action_nll(action_logits, argument_logits, actions, arguments, step_valid)
-        figures = action_accuracy(action_logits, argument_logits, actions, arguments, step_valid)
+        metrics = action_accuracy(action_logits, argument_logits, actions, arguments, step_valid)
         return LossOutput(
             total=nll + beta * kl,
             count=step_valid.sum(),
             metrics={
                 "nll": nll.detach(),
                 "kl_per_skill": (kl.detach(), segment_valid.sum()),
-                "action_accuracy": figures["action_correct"],
-                "exact_accuracy": figures["exact_correct"],
+                "action_accuracy": metrics["action_correct"],
+                "exact_accuracy": metrics["exact_correct"],
             },
         )
 

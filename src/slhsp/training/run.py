@@ -10,7 +10,7 @@ RUN/
   describer_spec/    T5 configuration and tokenizer of the describer
   boundary.json      the separator's boundary threshold and how it was chosen
   segments.json      the separator's boundaries of the unannotated set (segment stage)
-  metrics.json       each stage's validation figures
+  metrics.json       each stage's validation metrics
 ```
 
 ``load_models(run_dir)`` rebuilds every trained network of a run (used by the agent and by
@@ -113,11 +113,11 @@ def read_json(path: Path) -> Any:
     return files.read_json(path)
 
 
-def update_metrics(run_dir: Path, stage: str, figures: dict[str, Any]) -> dict[str, Any]:
+def update_metrics(run_dir: Path, stage: str, entry: dict[str, Any]) -> dict[str, Any]:
     """Replace one stage's entry of ``metrics.json`` (atomically) and return the whole file."""
     path = Path(run_dir) / METRICS
     metrics = files.read_json(path) if path.is_file() else {}
-    metrics[stage] = figures
+    metrics[stage] = entry
     write_json(path, metrics)
     return metrics
 

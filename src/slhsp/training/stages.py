@@ -28,7 +28,7 @@ copies carry no extra information), while the prior and the describer use every 
 (each has its own instruction text).
 
 Under torchrun every rank runs the stages (the trainer splits each batch); rank 0 alone writes
-the run files and computes validation figures, the others wait for it.
+the run files and computes validation metrics, the others wait for it.
 """
 
 from __future__ import annotations
@@ -104,12 +104,12 @@ from slhsp.training.trainer import (
     seed_everything,
 )
 from slhsp.training.validation import (
-    decoder_figures,
-    describer_figures,
+    decoder_metrics,
+    describer_metrics,
     posterior_parameters,
     prior_kl,
     prior_means,
-    separator_figures,
+    separator_metrics,
 )
 
 STAGES = ("separator", "segment", "skills", "prior", "describer")
@@ -338,9 +338,9 @@ def record_stage(run: Run, stage: str, started: float, metrics: dict[str, Any]) 
     distributed.barrier(run.ctx)
 
 
-def _brief(figures: dict[str, Any], depth: int = 0) -> str:
+def _brief(metrics: dict[str, Any], depth: int = 0) -> str:
     parts = []
-    for key, value in figures.items():
+    for key, value in metrics.items():
         if isinstance(value, dict):
             parts.append(f"{key}: {{{_brief(value, depth + 1)}}}")
         elif isinstance(value, float) and "/" not in key:
@@ -364,10 +364,10 @@ def _load(run: Run, stage: str, model: torch.nn.Module, needed_by: str) -> torch
     return model.to(run.device).eval()
 
 
-def _per_split(run: Run, figures_of: Callable[[list[Episode]], dict[str, Any]]) -> dict[str, Any]:
+def _per_split(run: Run, metrics_of: Callable[[list[Episode]], dict[str, Any]]) -> dict[str, Any]:
     if not run.ctx.is_main:
         return {}
-    return {name: figures_of(episodes) for name, episodes in run.valid().items() if episodes}
+    return {name: metrics_of(episodes) for name, episodes in run.valid().items() if episodes}
 
 
 # ---- 1. separator ----------------------------------------------------------------------------
@@ -387,15 +387,15 @@ def separator_stage(run: Run) -> None:
         write_json(run.folder / BOUNDARY, choice)
     distributed.barrier(run.ctx)
     threshold = boundary_threshold(run.folder)
-    figures = _per_split(
+    metrics = _per_split(
         run,
-        lambda eps: separator_figures(model, eps, run.text_ids, threshold, EVAL_BATCH, run.device),
+        lambda eps: separator_metrics(model, eps, run.text_ids, threshold, EVAL_BATCH, run.device),
     )
-    figures["threshold"] = threshold
-    figures["train_episodes"] = len(job.dataset)
-    figures["held_out_episodes"] = len(held_out)
-    figures["class_weights"] = [round(float(w), 4) for w in model.class_weights]
-    record_stage(run, "separator", started, figures)
+    metrics["threshold"] = threshold
+    metrics["train_episodes"] = len(job.dataset)
+    metrics["held_out_episodes"] = len(held_out)
+    metrics["class_weights"] = [round(float(w), 4) for w in model.class_weights]
+    record_stage(run, "separator", started, metrics)
 
 
 def separator_episodes(run: Run) -> tuple[list[Episode], list[Episode]]:
@@ -499,7 +499,7 @@ def segment_stage(run: Run) -> None:
         truth = {e.episode_id: ends_of(e) for e in run.train}
         seg = run.split.seg
         unseen = [i for i, e in enumerate(episodes) if e.trajectory_id not in seg]
-        figures: dict[str, Any] = {
+        metrics: dict[str, Any] = {
             "episodes": len(episodes),
             "segments": int(sum(len(p) for p in ends)),
             "true_segments": int(sum(len(truth[e.episode_id]) for e in episodes)),
@@ -512,8 +512,8 @@ def segment_stage(run: Run) -> None:
             ),
         }
     else:
-        figures = {}
-    record_stage(run, "segment", started, figures)
+        metrics = {}
+    record_stage(run, "segment", started, metrics)
 
 
 def predicted_segments(run: Run) -> list[SkillExample]:
@@ -549,10 +549,10 @@ def skills_stage(run: Run) -> None:
     job = skills_job(run, examples)
     job.fit(run)
     model = job.model.to(run.device).eval()
-    figures = _per_split(run, lambda eps: {"z_from_q": _decoder(run, model, eps, None)})
-    figures["train_trajectories"] = len(examples)
-    figures["train_segments"] = int(sum(len(e.ends) for e in examples))
-    record_stage(run, "skills", started, figures)
+    metrics = _per_split(run, lambda eps: {"z_from_q": _decoder(run, model, eps, None)})
+    metrics["train_trajectories"] = len(examples)
+    metrics["train_segments"] = int(sum(len(e.ends) for e in examples))
+    record_stage(run, "skills", started, metrics)
 
 
 def skills_job(run: Run, examples: list[SkillExample]) -> StageJob:
@@ -571,7 +571,7 @@ def skills_job(run: Run, examples: list[SkillExample]) -> StageJob:
 def _decoder(run: Run, skills: Any, episodes: list[Episode], means: Any) -> dict[str, float]:
     if run.config.skills.encoder_goal and means is None:
         means = _posterior_means(run, skills, episodes)
-    return decoder_figures(skills, episodes, means, EVAL_BATCH, run.device)
+    return decoder_metrics(skills, episodes, means, EVAL_BATCH, run.device)
 
 
 def _posterior_means(run: Run, skills: Any, episodes: Sequence[Episode]) -> list[np.ndarray]:
@@ -619,7 +619,7 @@ def prior_stage(run: Run) -> None:
     job.fit(run)
     prior = job.model.to(run.device).eval()
 
-    def figures_of(episodes: list[Episode]) -> dict[str, Any]:
+    def metrics_of(episodes: list[Episode]) -> dict[str, Any]:
         posteriors = skill_targets(run, skills, episodes)
         flat = [(m[j], s[j]) for m, s in posteriors for j in range(len(m))]
         out: dict[str, Any] = {}
@@ -631,9 +631,9 @@ def prior_stage(run: Run) -> None:
         out["z_from_q"] = _decoder(run, skills, episodes, [m for m, _ in posteriors])
         return out
 
-    figures = _per_split(run, figures_of)
-    figures["train_skills"] = len(job.dataset)
-    record_stage(run, "prior", started, figures)
+    metrics = _per_split(run, metrics_of)
+    metrics["train_skills"] = len(job.dataset)
+    record_stage(run, "prior", started, metrics)
 
 
 def prior_job(run: Run, skills: Any) -> StageJob:
@@ -704,11 +704,11 @@ def describer_stage(run: Run) -> None:
         job.model.save_spec(run.folder / DESCRIBER_SPEC)
     job.fit(run)
     describer = job.model.to(run.device).eval()
-    figures = _per_split(
-        run, lambda eps: describer_figures(describer, eps, 64, cfg.agent.max_subtasks)
+    metrics = _per_split(
+        run, lambda eps: describer_metrics(describer, eps, 64, cfg.agent.max_subtasks)
     )
-    figures["train_examples"] = len(job.dataset)
-    record_stage(run, "describer", started, figures)
+    metrics["train_examples"] = len(job.dataset)
+    record_stage(run, "describer", started, metrics)
 
 
 def describer_job(run: Run) -> StageJob:

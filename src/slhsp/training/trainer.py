@@ -34,7 +34,7 @@ Modes. ``fit`` calls ``model.train()`` at the start and after each evaluation; a
 submodule that must stay in eval mode (no dropout) should be kept there by the model's own
 ``train()`` override.
 
-Speed. Per-step figures stay on the device and are reduced once every ``log_every`` steps (one
+Speed. Per-step metrics stay on the device and are reduced once every ``log_every`` steps (one
 synchronisation for the loss, the metrics, the unit counts and the NaN check); a NaN or infinite
 loss is therefore detected at the next log or checkpoint step, named by the exact step where it
 first appeared, and no checkpoint is written after it.
@@ -49,7 +49,7 @@ import random
 import time
 import zlib
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -60,14 +60,13 @@ from tqdm.auto import tqdm
 
 from slhsp.config import StageConfig, TrainerConfig
 from slhsp.data.batching import epoch_batches, shard_batch
+from slhsp.models.loss import LossOutput, Number
 from slhsp.training import checkpoint as files
 from slhsp.training import distributed
 from slhsp.training.checkpoint import CheckpointError
 
 # A metric is a sum over the batch's units (divided by the unit count when logged) or a pair
-# (sum, denominator) for figures with their own denominator (e.g. accuracy on interaction steps).
-Number = torch.Tensor | float | int
-MetricValue = Number | tuple[Number, Number]
+# (sum, denominator) for metrics with their own denominator (e.g. accuracy on interaction steps).
 
 CHECKPOINT = "checkpoint.pt"
 WEIGHTS = "model.safetensors"
@@ -75,16 +74,6 @@ DONE = "done.json"
 LOG = "log.csv"
 HISTORY = "history.csv"
 CHECKPOINT_FORMAT = 1
-
-
-@dataclass
-class LossOutput:
-    """What a stage's loss function returns for one batch (or one rank's share of it)."""
-
-    total: torch.Tensor  # SUM of the loss over the batch's units, scalar with grad
-    count: torch.Tensor | float  # number of units summed; the trainer divides by the global count
-    # extra figures: sums over the units (logged divided by the unit count), or (sum, denominator)
-    metrics: dict[str, MetricValue] = field(default_factory=dict)
 
 
 @dataclass
@@ -204,8 +193,8 @@ def fit(
     ``loss_fn(model, batch)`` always receives the plain model (under torchrun the trainer wraps
     model and loss together in DDP, so any submodule may be called) and the batch on the device.
     ``lengths`` turns on length bucketing; ``count_units(batch)`` gives the units (timesteps) of
-    a collated batch for the units/s figure (default: the loss's unit count). ``evaluate(model)``
-    runs after every epoch on rank 0 in eval mode under ``torch.no_grad()``; its figures join the
+    a collated batch for the units/s metric (default: the loss's unit count). ``evaluate(model)``
+    runs after every epoch on rank 0 in eval mode under ``torch.no_grad()``; its metrics join the
     epoch's history row as ``eval/<name>``. ``find_unused_parameters`` is passed to DDP (needed
     when some trainable parameters get no gradient in a step). A finished stage is not retrained:
     its stored weights are loaded into ``model`` and its stored result is returned.
@@ -272,7 +261,7 @@ def derived_seed(*parts: int) -> int:
 
 
 class _Sums:
-    """Per-step figures kept on the device, reduced over ranks in one go at each sync."""
+    """Per-step metrics kept on the device, reduced over ranks in one go at each sync."""
 
     def __init__(self) -> None:
         self.names: tuple[str, ...] | None = None  # columns after the step loss, fixed by step 1
@@ -335,7 +324,7 @@ def _as_float64(values: Sequence[Number], device: torch.device) -> torch.Tensor:
     )
 
 
-def _figures(sums: Mapping[str, float]) -> dict[str, float]:
+def _metrics(sums: Mapping[str, float]) -> dict[str, float]:
     """Loss, gradient norm and metric means from reduced sums."""
     count = sums.get("count", 0.0)
     out = {"loss": sums.get("total", 0.0) / count if count else math.nan}
@@ -387,11 +376,9 @@ class _StageRun:
         self.history: list[dict[str, float]] = []
         self.sums = _Sums()
         self.stage_key = zlib.crc32(job.stage.encode())
-        self._resume()
+        _resume(self)
         self.forward: Callable[[Any], LossOutput] = self._wrap(job.find_unused_parameters)
-        self.writer: Any = None  # TensorBoard SummaryWriter on rank 0
-        self.log_file: Any = None
-        self.log_writer: csv.DictWriter[str] | None = None
+        self.logs = _StageLogs(self.folder, job.trainer.tensorboard and ctx.is_main)
         self.window_start = time.perf_counter()
 
     # ---- setup -----------------------------------------------------------------------------
@@ -404,31 +391,6 @@ class _StageRun:
             "decay_epoch": o.decay_epoch, "weight_decay": o.weight_decay, "grad_clip": o.grad_clip,
         }  # fmt: skip
 
-    def _resume(self) -> None:
-        path = self.folder / CHECKPOINT
-        if self.ctx.is_main:
-            files.remove_stale_temporaries(self.folder)
-        if not path.is_file():
-            return
-        state = files.load_checkpoint(path)
-        if state.get("format") != CHECKPOINT_FORMAT or state.get("stage") != self.stage:
-            raise CheckpointError(f"{path}: not a checkpoint of stage {self.stage!r}")
-        stored, now = state["fingerprint"], self._fingerprint()
-        changed = [f"{k}: {stored.get(k)!r} -> {v!r}" for k, v in now.items() if stored.get(k) != v]
-        if changed:
-            raise CheckpointError(
-                f"{path}: written with other settings ({'; '.join(changed)}); restore them or "
-                "delete the checkpoint to restart the stage"
-            )
-        try:
-            self.model.load_state_dict(state["model"])
-        except RuntimeError as error:
-            raise CheckpointError(f"{path}: does not fit the model: {error}") from error
-        self.optimizer.load_state_dict(state["optimizer"])
-        self.step, self.epoch, self.position = state["step"], state["epoch"], state["position"]
-        self.history = list(state["history"])
-        self.sums.load(state["sums"])
-
     def _wrap(self, find_unused_parameters: bool) -> Callable[[Any], LossOutput]:
         if not self.ctx.active:
             return lambda batch: self.job.loss_fn(self.model, batch)
@@ -439,32 +401,11 @@ class _StageRun:
             find_unused_parameters=find_unused_parameters,
         )
 
-    def _open_logs(self) -> None:
-        if not self.ctx.is_main:
-            return
-        self.folder.mkdir(parents=True, exist_ok=True)
-        log_path = self.folder / LOG
-        header = _truncate_log(log_path, self.step)
-        self.log_file = log_path.open("a", newline="")
-        if header:
-            self.log_writer = csv.DictWriter(
-                self.log_file, header, restval="", extrasaction="ignore"
-            )
-        if self.job.trainer.tensorboard:
-            from torch.utils.tensorboard import SummaryWriter  # slow import: only when used
-
-            self.writer = SummaryWriter(str(self.folder / "tb"), purge_step=self.step + 1)
-
-    def _close_logs(self) -> None:
-        if self.log_file is not None:
-            self.log_file.close()
-        if self.writer is not None:
-            self.writer.close()
-
     # ---- the loop --------------------------------------------------------------------------
 
     def run(self) -> TrainResult:
-        self._open_logs()
+        if self.ctx.is_main:
+            self.logs.open(self.step)
         bar = tqdm(
             total=self.optim.epochs * self.n_batches,
             initial=min(self.step, self.optim.epochs * self.n_batches),
@@ -475,10 +416,10 @@ class _StageRun:
         try:
             while self.epoch < self.optim.epochs:
                 self._train_epoch(bar)
-            result = self._finish()
+            result = _finish(self)
         finally:
             bar.close()
-            self._close_logs()
+            self.logs.close()
         distributed.barrier(self.ctx)
         return result
 
@@ -567,7 +508,7 @@ class _StageRun:
             raise
 
     def _sync(self) -> None:
-        """Reduce pending figures; stop on a non-finite loss before anything is written."""
+        """Reduce pending metrics; stop on a non-finite loss before anything is written."""
         first = self.sums.first_step
         step_losses = self.sums.sync(self.ctx, self.device)
         for offset, value in enumerate(step_losses):
@@ -585,21 +526,13 @@ class _StageRun:
             return
         now = time.perf_counter()
         elapsed, self.window_start = now - self.window_start, now
-        row = {"step": self.step, "epoch": self.epoch + 1, **_figures(window)}
+        row = {"step": self.step, "epoch": self.epoch + 1, **_metrics(window)}
         row["lr"] = lr
         row["units_per_s"] = window.get("units", 0.0) / elapsed if elapsed > 0 else math.nan
         if not self.ctx.is_main:
             return
-        if self.log_writer is None:
-            self.log_writer = csv.DictWriter(self.log_file, list(row), extrasaction="ignore")
-            self.log_writer.writeheader()
-        self.log_writer.writerow(row)
-        self.log_file.flush()
+        self.logs.write_step(row, self.step)
         bar.set_postfix(loss=f"{row['loss']:.4g}", lr=f"{lr:.2g}", refresh=False)
-        if self.writer is not None:
-            for key, value in row.items():
-                if key not in ("step", "epoch"):
-                    self.writer.add_scalar(f"train/{key}", value, self.step)
 
     def _checkpoint(self) -> None:
         self._sync()
@@ -624,9 +557,9 @@ class _StageRun:
         self._log_window(lr, bar)
         train_time = time.perf_counter() - epoch_start
         epoch_sums, self.sums.epoch = self.sums.epoch, {}
-        figures = _figures(epoch_sums)
+        metrics = _metrics(epoch_sums)
         row: dict[str, float] = {"epoch": self.epoch + 1, "step": self.step}
-        row.update({f"train_{k}": v for k, v in figures.items()})
+        row.update({f"train_{k}": v for k, v in metrics.items()})
         row["lr"] = lr
         row.update(self._evaluate())
         row["time_s"] = train_time
@@ -637,18 +570,13 @@ class _StageRun:
         self.epoch += 1
         self.position = 0
         if self.ctx.is_main:
-            _write_history(self.folder / HISTORY, self.history)
-            if self.writer is not None:
-                for key, value in row.items():
-                    if key not in ("epoch", "step"):
-                        tag = key if key.startswith("eval/") else f"epoch/{key}"
-                        self.writer.add_scalar(tag, value, self.step)
+            self.logs.write_epoch(self.history, self.step)
         self._checkpoint()
 
     def _evaluate(self) -> dict[str, float]:
         if self.job.evaluate is None:
             return {}
-        figures: dict[str, float] = {}
+        metrics: dict[str, float] = {}
         if self.ctx.is_main:
             seed_everything(
                 derived_seed(self.job.seed, self.stage_key, self.step, 2**32), self.device
@@ -656,35 +584,118 @@ class _StageRun:
             self.model.eval()
             start = time.perf_counter()
             with torch.no_grad():
-                figures = {f"eval/{k}": float(v) for k, v in self.job.evaluate(self.model).items()}
-            figures["eval_time_s"] = time.perf_counter() - start
+                metrics = {f"eval/{k}": float(v) for k, v in self.job.evaluate(self.model).items()}
+            metrics["eval_time_s"] = time.perf_counter() - start
             self.model.train()
-        shared = distributed.broadcast_from_main(self.ctx, figures)
+        shared = distributed.broadcast_from_main(self.ctx, metrics)
         assert isinstance(shared, dict)
         return shared
 
-    def _finish(self) -> TrainResult:
-        final_loss = self.history[-1].get("train_loss", math.nan) if self.history else math.nan
-        result = TrainResult(
-            stage=self.stage,
-            steps=self.step,
-            epochs=self.epoch,
-            final_loss=float(final_loss),
-            history=self.history,
-            weights_path=self.folder / WEIGHTS,
+
+def _resume(self: _StageRun) -> None:
+    """Load the stage's checkpoint into ``self`` when there is one (settings checked)."""
+    path = self.folder / CHECKPOINT
+    if self.ctx.is_main:
+        files.remove_stale_temporaries(self.folder)
+    if not path.is_file():
+        return
+    state = files.load_checkpoint(path)
+    if state.get("format") != CHECKPOINT_FORMAT or state.get("stage") != self.stage:
+        raise CheckpointError(f"{path}: not a checkpoint of stage {self.stage!r}")
+    stored, now = state["fingerprint"], self._fingerprint()
+    changed = [f"{k}: {stored.get(k)!r} -> {v!r}" for k, v in now.items() if stored.get(k) != v]
+    if changed:
+        raise CheckpointError(
+            f"{path}: written with other settings ({'; '.join(changed)}); restore them or "
+            "delete the checkpoint to restart the stage"
         )
-        if self.ctx.is_main:
-            files.save_weights(self.model, result.weights_path)
-            record = asdict(result)
-            record["weights"] = WEIGHTS
-            del record["weights_path"]
-            record["optim"] = self.optim.model_dump(mode="json")
-            record["trainer"] = self.job.trainer.model_dump(mode="json")
-            record["seed"] = self.job.seed
-            record["world_size"] = self.ctx.world_size
-            files.write_json(self.folder / DONE, record)
-            (self.folder / CHECKPOINT).unlink(missing_ok=True)
-        return result
+    try:
+        self.model.load_state_dict(state["model"])
+    except RuntimeError as error:
+        raise CheckpointError(f"{path}: does not fit the model: {error}") from error
+    self.optimizer.load_state_dict(state["optimizer"])
+    self.step, self.epoch, self.position = state["step"], state["epoch"], state["position"]
+    self.history = list(state["history"])
+    self.sums.load(state["sums"])
+
+
+def _finish(self: _StageRun) -> TrainResult:
+    """Write the weights and ``done.json`` (rank 0); the stage's result."""
+    final_loss = self.history[-1].get("train_loss", math.nan) if self.history else math.nan
+    result = TrainResult(
+        stage=self.stage,
+        steps=self.step,
+        epochs=self.epoch,
+        final_loss=float(final_loss),
+        history=self.history,
+        weights_path=self.folder / WEIGHTS,
+    )
+    if self.ctx.is_main:
+        files.save_weights(self.model, result.weights_path)
+        record = asdict(result)
+        record["weights"] = WEIGHTS
+        del record["weights_path"]
+        record["optim"] = self.optim.model_dump(mode="json")
+        record["trainer"] = self.job.trainer.model_dump(mode="json")
+        record["seed"] = self.job.seed
+        record["world_size"] = self.ctx.world_size
+        files.write_json(self.folder / DONE, record)
+        (self.folder / CHECKPOINT).unlink(missing_ok=True)
+    return result
+
+
+class _StageLogs:
+    """A stage's ``log.csv``, ``history.csv`` and TensorBoard events (rank 0 only)."""
+
+    def __init__(self, folder: Path, tensorboard: bool) -> None:
+        self.folder = folder
+        self.tensorboard = tensorboard
+        self.writer: Any = None  # TensorBoard SummaryWriter
+        self.log_file: Any = None
+        self.log_writer: csv.DictWriter[str] | None = None
+
+    def open(self, step: int) -> None:
+        """Open the logs to append after ``step`` (rows written later are dropped)."""
+        self.folder.mkdir(parents=True, exist_ok=True)
+        log_path = self.folder / LOG
+        header = _truncate_log(log_path, step)
+        self.log_file = log_path.open("a", newline="")
+        if header:
+            self.log_writer = csv.DictWriter(
+                self.log_file, header, restval="", extrasaction="ignore"
+            )
+        if self.tensorboard:
+            from torch.utils.tensorboard import SummaryWriter  # slow import: only when used
+
+            self.writer = SummaryWriter(str(self.folder / "tb"), purge_step=step + 1)
+
+    def write_step(self, row: dict[str, float], step: int) -> None:
+        """One ``log.csv`` row (and its TensorBoard scalars)."""
+        if self.log_writer is None:
+            self.log_writer = csv.DictWriter(self.log_file, list(row), extrasaction="ignore")
+            self.log_writer.writeheader()
+        self.log_writer.writerow(row)
+        self.log_file.flush()
+        if self.writer is not None:
+            for key, value in row.items():
+                if key not in ("step", "epoch"):
+                    self.writer.add_scalar(f"train/{key}", value, step)
+
+    def write_epoch(self, history: list[dict[str, float]], step: int) -> None:
+        """``history.csv`` with the epoch just ended (and its TensorBoard scalars)."""
+        _write_history(self.folder / HISTORY, history)
+        if self.writer is not None:
+            for key, value in history[-1].items():
+                if key not in ("epoch", "step"):
+                    tag = key if key.startswith("eval/") else f"epoch/{key}"
+                    self.writer.add_scalar(tag, value, step)
+
+    def close(self) -> None:
+        """Close the files."""
+        if self.log_file is not None:
+            self.log_file.close()
+        if self.writer is not None:
+            self.writer.close()
 
 
 def _truncate_log(path: Path, last_step: int) -> list[str] | None:

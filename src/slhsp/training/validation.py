@@ -1,4 +1,4 @@
-"""The validation figures each training stage writes to ``metrics.json``.
+"""The validation metrics each training stage writes to ``metrics.json``.
 
 - separator: boundary precision / recall / F1 on the validation episodes, exact and within one
   step (``training/segment.py``), and the F1 at other thresholds (``f1@0.7``, ...);
@@ -47,7 +47,7 @@ GoalIds = Callable[[str], tuple[int, ...]]
 SWEEP = (0.3, 0.5, 0.7, 0.8, 0.9, 0.95)
 
 
-def separator_figures(
+def separator_metrics(
     separator: Separator,
     episodes: Sequence[Episode],
     goal_ids: GoalIds,
@@ -65,17 +65,17 @@ def separator_figures(
     truth = [ends_of(e) for e in episodes]
     exact = boundary_scores(predicted, truth)
     near = boundary_scores(predicted, truth, tolerance=1)
-    figures: dict[str, float] = {
+    metrics: dict[str, float] = {
         **exact,
         **{f"{k}_tol1": v for k, v in near.items() if k != "boundaries"},
     }
-    figures["segments_per_episode"] = float(np.mean([len(p) for p in predicted]))
-    figures["true_segments_per_episode"] = float(np.mean([len(t) for t in truth]))
-    figures["episodes"] = float(len(episodes))
+    metrics["segments_per_episode"] = float(np.mean([len(p) for p in predicted]))
+    metrics["true_segments_per_episode"] = float(np.mean([len(t) for t in truth]))
+    metrics["episodes"] = float(len(episodes))
     for other in SWEEP:  # how the threshold trades precision for recall
         ends = [ends_from_probabilities(p, other) for p in probabilities]
-        figures[f"f1@{other}"] = boundary_scores(ends, truth)["f1"]
-    return figures
+        metrics[f"f1@{other}"] = boundary_scores(ends, truth)["f1"]
+    return metrics
 
 
 def posterior_parameters(
@@ -190,7 +190,7 @@ def greedy_actions(
     return map_batches(paired, collate, run, batch_size, device, [len(e) for e in examples])
 
 
-def decoder_figures(
+def decoder_metrics(
     skills: SkillModel,
     episodes: Sequence[Episode],
     skill_means: Sequence[np.ndarray] | None,
@@ -223,17 +223,17 @@ def _accuracy_by_kind(
             exact_by[subtask.kind] += int(exact[span].sum())
             steps_by[subtask.kind] += subtask.length
     steps = sum(steps_by.values())
-    figures = {
+    metrics = {
         "action_accuracy": sum(right_by.values()) / steps if steps else float("nan"),
         "exact_accuracy": sum(exact_by.values()) / steps if steps else float("nan"),
         "steps": float(steps),
     }
     for kind in sorted(steps_by):
-        figures[f"exact_accuracy/{kind}"] = exact_by[kind] / steps_by[kind]
-    return figures
+        metrics[f"exact_accuracy/{kind}"] = exact_by[kind] / steps_by[kind]
+    return metrics
 
 
-def describer_figures(
+def describer_metrics(
     describer: Describer,
     episodes: Sequence[Episode],
     batch_size: int,
