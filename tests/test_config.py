@@ -51,3 +51,42 @@ def test_unknown_preset_and_bad_files(tmp_path: Path) -> None:
         load_config(str(bad))
     with pytest.raises(ConfigError, match="no such config file"):
         load_config(str(tmp_path / "missing.yaml"))
+
+
+def test_dotted_overrides_reach_the_validation_splits() -> None:
+    from slhsp.config import load_config
+
+    config = load_config(
+        "tiny", ["data.valid.valid_seen=a.npz", "data.valid.valid_unseen=b.npz", "data.train=t"]
+    )
+    assert config.data.valid == {"valid_seen": "a.npz", "valid_unseen": "b.npz"}
+
+
+def test_a_baseline_run_written_before_its_own_sections_reads_them_from_the_old_ones(
+    tmp_path: Path,
+) -> None:
+    import warnings
+
+    import yaml
+
+    from slhsp.config import load_config, read_run_config, save_config
+
+    config = load_config("tiny", ["method=pseudo_label", "skills.lr=0.003", "describer.epochs=7"])
+    save_config(config, tmp_path / "config.yaml")
+    values = yaml.safe_load((tmp_path / "config.yaml").read_text())
+    del values["policy"], values["labeler"]
+    (tmp_path / "config.yaml").write_text(yaml.safe_dump(values))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        old = read_run_config(tmp_path / "config.yaml")
+    assert any("policy settings are read from skills" in str(w.message) for w in caught)
+    assert old.policy.lr == 0.003 and old.labeler.epochs == 7
+
+
+def test_unknown_methods_and_environments_name_the_known_ones() -> None:
+    from slhsp.config import ConfigError, load_config
+
+    with pytest.raises(ConfigError, match="methods: slhsp, seq2seq"):
+        load_config("tiny", ["method=nope"])
+    with pytest.raises(ConfigError, match="environments: babyai, alfred"):
+        load_config("tiny", ["data.env=nope"])

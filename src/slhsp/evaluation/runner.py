@@ -33,7 +33,7 @@ from slhsp.agent.instructions import INSTRUCTION_SOURCES, check_source
 from slhsp.config import AgentConfig, Config, read_run_config
 from slhsp.data.episode import Episode
 from slhsp.data.store import load_episodes
-from slhsp.evaluation import report as files
+from slhsp.evaluation import report as report_files
 from slhsp.evaluation.environments import EnvironmentSpec
 from slhsp.evaluation.metrics import (
     end_reasons,
@@ -78,12 +78,12 @@ class EvaluationOptions:
     @property
     def name(self) -> str:
         """Base name of the result files."""
-        return files.result_name(self.split, self.nav, self.oracles, self.tag)
+        return report_files.result_name(self.split, self.nav, self.oracles, self.tag)
 
     def parts(self) -> list[str]:
         """The requested sections, in report order."""
         wanted = {"offline": self.offline, "tasks": self.tasks, "subtasks": self.subtasks}
-        return [part for part in files.SECTIONS if wanted[part]]
+        return [part for part in report_files.SECTIONS if wanted[part]]
 
 
 def split_store(run_dir: Path, config: Config, split: str, store: Path | None = None) -> Path:
@@ -196,7 +196,7 @@ def evaluate_run(
     out = run_dir / "eval"
     json_path, jsonl_path = out / f"{options.name}.json", out / f"{options.name}.jsonl"
     previous = _read_previous(json_path)
-    rows = files.read_jsonl(jsonl_path)
+    rows = report_files.read_jsonl(jsonl_path)
     episodes = load_episodes(store)[: options.limit]
     if not episodes:
         raise EvaluationError(f"{store}: no episodes to evaluate")
@@ -217,7 +217,7 @@ def evaluate_run(
         "outcomes": jsonl_path.name,
     }
     kept_rows: list[dict[str, Any]] = []
-    for part in files.SECTIONS:
+    for part in report_files.SECTIONS:
         current = fingerprint(run_dir, store, options, part)
         old = previous.get(part)
         fresh = old is not None and old.get("fingerprint") == current
@@ -237,9 +237,9 @@ def evaluate_run(
         section["fingerprint"] = current
         report[part] = section
         kept_rows += new_rows
-    files.write_jsonl(jsonl_path, kept_rows)
-    files.write_json(json_path, report)
-    files.write_text(out / f"{options.name}.md", files.markdown(report))
+    report_files.write_jsonl(jsonl_path, kept_rows)
+    report_files.write_json(json_path, report)
+    report_files.write_text(out / f"{options.name}.md", report_files.markdown(report))
     return report
 
 

@@ -34,7 +34,7 @@ from slhsp.models.describer import Describer
 from slhsp.models.prior import SkillPrior
 from slhsp.models.separator import Separator
 from slhsp.models.skills import SkillModel
-from slhsp.training import checkpoint as files
+from slhsp.training import checkpoint
 from slhsp.training.trainer import WEIGHTS, load_weights, stage_dir, stage_done
 
 CONFIG = "config.yaml"
@@ -103,20 +103,20 @@ def environment_spaces(env: str) -> Spaces:
 
 def write_json(path: Path, value: Any) -> None:
     """Write JSON atomically."""
-    files.write_json(path, value)
+    checkpoint.write_json(path, value)
 
 
 def read_json(path: Path) -> Any:
     """Read a JSON file of the run (clear error when it is missing)."""
     if not path.is_file():
         raise RunError(f"{path}: missing; run the stage that writes it first")
-    return files.read_json(path)
+    return checkpoint.read_json(path)
 
 
 def update_metrics(run_dir: Path, stage: str, entry: dict[str, Any]) -> dict[str, Any]:
     """Replace one stage's entry of ``metrics.json`` (atomically) and return the whole file."""
     path = Path(run_dir) / METRICS
-    metrics = files.read_json(path) if path.is_file() else {}
+    metrics = checkpoint.read_json(path) if path.is_file() else {}
     metrics[stage] = entry
     write_json(path, metrics)
     return metrics
@@ -133,7 +133,7 @@ def stage_finished(run_dir: Path, stage: str, output_file: str | None = None) ->
     if output_file is not None and not (Path(run_dir) / output_file).is_file():
         return False
     try:
-        return stage in files.read_json(path)
+        return stage in checkpoint.read_json(path)
     except (ValueError, OSError):
         return False
 

@@ -61,8 +61,7 @@ from tqdm.auto import tqdm
 from slhsp.config import StageConfig, TrainerConfig
 from slhsp.data.batching import epoch_batches, shard_batch
 from slhsp.models.loss import LossOutput, Number
-from slhsp.training import checkpoint as files
-from slhsp.training import distributed
+from slhsp.training import checkpoint, distributed
 from slhsp.training.checkpoint import CheckpointError
 
 # A metric is a sum over the batch's units (divided by the unit count when logged) or a pair
@@ -153,13 +152,13 @@ def stage_done(run_dir: Path, stage: str) -> bool:
 
 def load_weights(model: torch.nn.Module, path: Path) -> None:
     """Load a stage's ``model.safetensors`` into ``model`` (strict; errors name the file)."""
-    files.load_weights(model, path)
+    checkpoint.load_weights(model, path)
 
 
 def read_result(run_dir: Path, stage: str) -> TrainResult:
     """The :class:`TrainResult` stored in a finished stage's ``done.json``."""
     folder = stage_dir(run_dir, stage)
-    record = files.read_json(folder / DONE)
+    record = checkpoint.read_json(folder / DONE)
     try:
         return TrainResult(
             stage=record["stage"],
@@ -537,7 +536,7 @@ class _StageRun:
     def _checkpoint(self) -> None:
         self._sync()
         if self.ctx.is_main:
-            files.save_checkpoint(self.folder / CHECKPOINT, self._state())
+            checkpoint.save_checkpoint(self.folder / CHECKPOINT, self._state())
 
     def _state(self) -> dict[str, Any]:
         return {
@@ -596,10 +595,10 @@ def _resume(self: _StageRun) -> None:
     """Load the stage's checkpoint into ``self`` when there is one (settings checked)."""
     path = self.folder / CHECKPOINT
     if self.ctx.is_main:
-        files.remove_stale_temporaries(self.folder)
+        checkpoint.remove_stale_temporaries(self.folder)
     if not path.is_file():
         return
-    state = files.load_checkpoint(path)
+    state = checkpoint.load_checkpoint(path)
     if state.get("format") != CHECKPOINT_FORMAT or state.get("stage") != self.stage:
         raise CheckpointError(f"{path}: not a checkpoint of stage {self.stage!r}")
     stored, now = state["fingerprint"], self._fingerprint()
@@ -631,7 +630,7 @@ def _finish(self: _StageRun) -> TrainResult:
         weights_path=self.folder / WEIGHTS,
     )
     if self.ctx.is_main:
-        files.save_weights(self.model, result.weights_path)
+        checkpoint.save_weights(self.model, result.weights_path)
         record = asdict(result)
         record["weights"] = WEIGHTS
         del record["weights_path"]
@@ -639,7 +638,7 @@ def _finish(self: _StageRun) -> TrainResult:
         record["trainer"] = self.job.trainer.model_dump(mode="json")
         record["seed"] = self.job.seed
         record["world_size"] = self.ctx.world_size
-        files.write_json(self.folder / DONE, record)
+        checkpoint.write_json(self.folder / DONE, record)
         (self.folder / CHECKPOINT).unlink(missing_ok=True)
     return result
 
@@ -691,7 +690,7 @@ class _StageLogs:
                     self.writer.add_scalar(tag, value, step)
 
     def close(self) -> None:
-        """Close the files."""
+        """Close the checkpoint."""
         if self.log_file is not None:
             self.log_file.close()
         if self.writer is not None:
@@ -720,7 +719,7 @@ def _truncate_log(path: Path, last_step: int) -> list[str] | None:
         with temporary.open("w", newline="") as out:
             csv.writer(out).writerows(kept)
 
-    files.atomic_write(path, write)
+    checkpoint.atomic_write(path, write)
     return header
 
 
@@ -735,4 +734,4 @@ def _write_history(path: Path, history: list[dict[str, float]]) -> None:
             writer.writeheader()
             writer.writerows(history)
 
-    files.atomic_write(path, write)
+    checkpoint.atomic_write(path, write)
