@@ -20,6 +20,13 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from slhsp.registry import env_names, method_names
 
 
+def _registered(value: str, kind: str, names: tuple[str, ...]) -> str:
+    """``value`` if it is one of the registered ``names``, else a ValueError listing them."""
+    if value not in names:
+        raise ValueError(f"unknown {kind} {value!r}; {kind}s: {', '.join(names)}")
+    return value
+
+
 class _Section(BaseModel):
     model_config = ConfigDict(extra="forbid", validate_assignment=True)
 
@@ -46,10 +53,7 @@ class DataConfig(_Section):
     @field_validator("env")
     @classmethod
     def _known_env(cls, value: str) -> str:
-        names = env_names()
-        if value not in names:
-            raise ValueError(f"unknown environment {value!r}; environments: {', '.join(names)}")
-        return value
+        return _registered(value, "environment", env_names())
 
 
 class ModelConfig(_Section):
@@ -179,10 +183,7 @@ class Config(_Section):
     @field_validator("method")
     @classmethod
     def _known_method(cls, value: str) -> str:
-        names = method_names()
-        if value not in names:
-            raise ValueError(f"unknown method {value!r}; methods: {', '.join(names)}")
-        return value
+        return _registered(value, "method", method_names())
 
 
 class ConfigError(ValueError):

@@ -97,7 +97,7 @@ def test_table2_babyai_has_no_paper_numbers_and_no_nav(tmp_path: Path) -> None:
     assert {r["split"] for r in rows} == {"valid"}
     assert {r["nav"] for r in rows} == {""}
     assert all(r["paper"] == "" for r in rows)
-    assert "not in the paper" in paths[1].read_text()
+    assert "The paper has no babyai results" in paths[1].read_text()
 
 
 @pytest.mark.usefixtures("fake_results")

@@ -81,6 +81,7 @@ def test_run_and_evaluation_counts_per_seed() -> None:
         "ladder": (3, 144),  # 3 methods x 8 oracle sets x 3 navigators (none too) x 2 splits
         "table3": (6, 6),
         "table4": (6, 6),
+        "compare": (4, 12),  # every registered method x (offline, subtasks, tasks)
         "fig4": (14, 14),
         "fig5": (1, 1),
         "fig6": (1, 1),
