@@ -66,7 +66,7 @@ def write_fig4(setup: Setup, folder: Path, log: Log) -> list[Path]:
 
     results = Results(setup)
     split = main_split(setup.env)
-    alfred = setup.env == "alfred"
+    alfred = paper.reports(setup.env)
     csv_rows, md_rows, human_rows = [], [], []
     series: dict[str, list[tuple[float, float]]] = {}
     references: dict[str, list[float | None]] = {}

@@ -14,6 +14,14 @@ NOTE = (
 )
 
 Key = tuple[str, float, float, str]
+BENCHMARK = "alfred"
+"""The environment of the paper's numbers."""
+
+
+def reports(env: str) -> bool:
+    """Whether the paper has numbers for ``env`` (its benchmark only)."""
+    return env == BENCHMARK
+
 
 TABLE2: dict[Key, dict[str, tuple[float | None, float | None]]] = {
     # split -> (v_task, PLW) in %

@@ -83,7 +83,7 @@ def footer_lines(setup: Setup, extra: Sequence[str] = ()) -> list[str]:
     seeds = f"{setup.seeds} seed(s) ({', '.join(map(str, setup.seed_list))})"
     limit = f", first {setup.limit} episodes per split" if setup.limit else ""
     lines = ["", f"{seeds}, preset `{setup.preset}`{limit}: mean ± sample std over seeds."]
-    if setup.env == "alfred":
+    if paper.reports(setup.env):
         lines.append(paper.NOTE)
     else:
         lines.append(f"The paper has no {setup.env} results: no paper numbers.")
@@ -118,7 +118,8 @@ def write_table2(setup: Setup, folder: Path, log: Log) -> list[Path]:
     for method, seg, ann, nav in table2_rows(setup.env):
         label = setting_label(method, seg, ann, nav)
         cells = [label]
-        published = paper.TABLE2.get((method, seg, ann, nav), {}) if setup.env == "alfred" else {}
+        published = paper.TABLE2.get((method, seg, ann, nav), {})
+        published = published if paper.reports(setup.env) else {}
         for split in splits:
             task = results.summary((method, seg, ann), split, "tasks", "v_task", nav)
             plw = results.summary((method, seg, ann), split, "tasks", "v_task_plw", nav)
@@ -144,16 +145,16 @@ def write_table2(setup: Setup, folder: Path, log: Log) -> list[Path]:
         "",
         *markdown_table(["model", *(f"{s} v_task (PLW)" for s in splits)], md_rows),
         *footer_lines(
-            setup, ["[paper v_task (PLW)] in brackets."] if setup.env == "alfred" else []
+            setup, ["[paper v_task (PLW)] in brackets."] if paper.reports(setup.env) else []
         ),
     ]
-    if setup.env == "alfred":
+    if paper.reports(setup.env):
         md.append(paper.TABLE2_NAV_NOTE)
     md_path = write_markdown(folder / "table2.md", md)
     labels = [setting_label(m, s, a, n) for m, s, a, n in table2_rows(setup.env)]
     png = grouped_bars(
         labels, series, folder / "table2.png", f"Table 2: v_task ({setup.env})", "v_task (%)",
-        references if setup.env == "alfred" else None,
+        references if paper.reports(setup.env) else None,
     )  # fmt: skip
     return [csv_path, md_path, png]
 
@@ -172,7 +173,7 @@ def table3_evaluations(env: str, seeds: Sequence[int]) -> list[EvalSpec]:
 
 def subtask_kinds(setup: Setup, results: Results, settings: Sequence[Setting]) -> list[str]:
     """Table 3's columns: ALFRED's eight kinds, or every kind the results name (BabyAI)."""
-    if setup.env == "alfred":
+    if paper.reports(setup.env):
         return list(paper.TABLE3_KINDS)
     found: set[str] = set()
     for method, seg, ann in settings:
@@ -197,7 +198,7 @@ def write_table3(setup: Setup, folder: Path, log: Log) -> list[Path]:
     references: dict[str, list[float | None]] = {}
     for method, seg, ann in TABLE3_ROWS:
         label = setting_label(method, seg, ann)
-        published = paper.TABLE3.get((method, seg, ann, "")) if setup.env == "alfred" else None
+        published = paper.TABLE3.get((method, seg, ann, "")) if paper.reports(setup.env) else None
         cells = [label]
         series[label], references[label] = [], []
         for index, (name, key) in enumerate(zip(names, keys, strict=True)):
@@ -211,7 +212,7 @@ def write_table3(setup: Setup, folder: Path, log: Log) -> list[Path]:
             series[label].append(_stat(summary))
             references[label].append(reference)
         md_rows.append(cells)
-    headers = list(paper.TABLE3_HEADERS) if setup.env == "alfred" else kinds
+    headers = list(paper.TABLE3_HEADERS) if paper.reports(setup.env) else kinds
     header = ["method", "seg", "ann", "kind", "mean", "std", "n"]
     csv_path = write_csv(
         folder / "table3.csv", header + seed_header(setup.seed_list) + ["paper"], csv_rows
@@ -226,7 +227,7 @@ def write_table3(setup: Setup, folder: Path, log: Log) -> list[Path]:
     png = grouped_bars(
         [*headers, "Avg."], series, folder / "table3.png",
         f"Table 3: v_subtask on {split} ({setup.env})", "v_subtask (%)",
-        references if setup.env == "alfred" else None,
+        references if paper.reports(setup.env) else None,
     )  # fmt: skip
     return [csv_path, md_path, png]
 
@@ -250,7 +251,7 @@ def write_table4(setup: Setup, folder: Path, log: Log) -> list[Path]:
     csv_rows, md_rows, stats, references = [], [], [], []
     for seg, ann in TABLE4_GRID:
         summary = results.summary(("slhsp", seg, ann), split, "offline", "v_exact")
-        reference = paper.TABLE4.get((seg, ann)) if setup.env == "alfred" else None
+        reference = paper.TABLE4.get((seg, ann)) if paper.reports(setup.env) else None
         per_seed = seed_columns([summary], setup.seed_list)[0]
         csv_rows.append([seg, ann, *stat_cells(summary, setup.seed_list),
                          "" if reference is None else reference])  # fmt: skip
@@ -272,6 +273,6 @@ def write_table4(setup: Setup, folder: Path, log: Log) -> list[Path]:
     png = grouped_bars(
         labels, {"SLHSP": stats}, folder / "table4.png",
         f"Table 4: offline v_exact on {split} ({setup.env}), seg % / ann %", "v_exact (%)",
-        {"SLHSP": references} if setup.env == "alfred" else None,
+        {"SLHSP": references} if paper.reports(setup.env) else None,
     )  # fmt: skip
     return [csv_path, md_path, png]
