@@ -179,7 +179,6 @@ class Config(_Section):
     trainer: TrainerConfig = Field(default_factory=TrainerConfig)
     agent: AgentConfig = Field(default_factory=AgentConfig)
 
-
     @field_validator("method")
     @classmethod
     def _known_method(cls, value: str) -> str:

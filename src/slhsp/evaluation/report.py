@@ -169,8 +169,7 @@ def _subtask_lines(section: Mapping[str, Any]) -> list[str]:
     rows = [
         [_number(values.get(f"kind/{k}")) for k in kinds]
         + [_number(values.get("v_subtask")), _number(values.get("v_subtask_mean_over_kinds"))],
-        [_number(values.get(f"count/{k}")) for k in kinds]
-        + [_number(values.get("subtasks")), ""],
+        [_number(values.get(f"count/{k}")) for k in kinds] + [_number(values.get("subtasks")), ""],
     ]
     reasons = ", ".join(f"{k} {v}" for k, v in section.get("end_reasons", {}).items())
     return [

@@ -50,6 +50,7 @@ from slhsp.training.run import stage_finished
 
 Log = Callable[[str], None]
 
+
 class EvaluationError(ValueError):
     """The run, split or options cannot be evaluated (the message says why)."""
 

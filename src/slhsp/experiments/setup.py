@@ -26,6 +26,8 @@ from slhsp.experiments.registry import RunSpec
 from slhsp.registry import env_names, find_env, method_names
 
 Log = Callable[[str], None]
+
+
 def default_workers() -> int:
     """The number of cores this process may use."""
     try:

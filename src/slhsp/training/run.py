@@ -213,11 +213,6 @@ def load_models(
     return RunModels(config, spaces, tokenizer, **loaded, boundary_threshold=threshold)
 
 
-def split_record(split: Any, summary: dict[str, Any]) -> dict[str, Any]:
-    """The JSON record of a sparse split (sorted ids, so the file is stable)."""
-    return {"summary": summary, "seg": sorted(split.seg), "ann": sorted(split.ann)}
-
-
 def dump(value: Any) -> str:
     """Compact JSON text (used for comparing records)."""
     return json.dumps(value, sort_keys=True)

@@ -9,8 +9,6 @@ y. Horizontal angles are degrees, positive to the agent's right.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 GRID = 0.25
@@ -46,19 +44,6 @@ def relative(
     # right vector of facing (fx, fz) is (fz, -fx) for this yaw convention
     angle = np.degrees(np.arctan2(dx * fz - dz * fx, dx * fx + dz * fz))
     down = np.degrees(np.arctan2(camera_y - positions[:, 1], distance))
-    return distance, angle, down
-
-
-def relative_one(
-    agent_x: float, agent_z: float, rotation: int, camera_y: float, position: tuple[float, ...]
-) -> tuple[float, float, float]:
-    """``relative`` for a single position (plain floats)."""
-    fx, fz = FACING[rotation]
-    dx = position[0] - agent_x
-    dz = position[2] - agent_z
-    distance = math.hypot(dx, dz)
-    angle = math.degrees(math.atan2(dx * fz - dz * fx, dx * fx + dz * fz))
-    down = math.degrees(math.atan2(camera_y - position[1], distance))
     return distance, angle, down
 
 

@@ -410,8 +410,3 @@ def _basin_faucets(classes: list[str], positions: np.ndarray, num_static: int) -
             distance = np.linalg.norm(positions[faucets] - positions[i], axis=1)
             result[i] = faucets[int(distance.argmin())]
     return result
-
-
-def is_movable(state: State, index: int) -> bool:
-    """Whether object ``index`` can be picked up."""
-    return bool(IS_MOVABLE[state.classes[index]])
