@@ -72,7 +72,7 @@ def test_report_only_does_nothing_but_write(faked: dict[str, list[str]], tmp_pat
 def test_a_run_locked_by_another_sweep_is_skipped(
     faked: dict[str, list[str]], tmp_path: Path
 ) -> None:
-    from slhsp.experiments.lock import run_lock
+    from slhsp.training.lock import run_lock
 
     setup = Setup(env="babyai", preset="tiny", seeds=2, out=tmp_path, workers=1)
     lines: list[str] = []

@@ -7,6 +7,9 @@ that ``slhsp --help`` stays fast.
 
 from __future__ import annotations
 
+import logging
+import sys
+
 import typer
 
 from slhsp.cli import data, demo, evaluate, experiment, plot, sim, train
@@ -17,9 +20,20 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    rich_markup_mode="markdown",  # a docstring's paragraphs wrap to the terminal
 )
 for module in (data, sim, train, evaluate, experiment, plot, demo):
     module.register(app)
+
+
+@app.callback()
+def _options(
+    quiet: bool = typer.Option(False, "--quiet", help="print only warnings and errors"),
+) -> None:
+    """Self-supervised skill learning for semi-supervised long-horizon instruction following."""
+    logging.basicConfig(
+        level=logging.WARNING if quiet else logging.INFO, format="%(message)s", stream=sys.stderr
+    )
 
 
 def main() -> None:

@@ -13,7 +13,9 @@ from slhsp.cli.errors import user_errors
 
 def register(app: typer.Typer) -> None:
     """Add the `data` command group to ``app``."""
-    data_app = typer.Typer(help="Build and inspect episode stores.", no_args_is_help=True)
+    data_app = typer.Typer(
+        help="Build and inspect episode stores.", no_args_is_help=True, rich_markup_mode="markdown"
+    )
     data_babyai.register(data_app)
     data_alfred.register(data_app)
     data_make.register(data_app)

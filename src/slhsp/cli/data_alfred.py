@@ -8,6 +8,7 @@ from pathlib import Path
 import typer
 
 from slhsp.cli.errors import user_errors
+from slhsp.cli.options import limit_option, resolve_workers, workers_option
 
 
 def register(app: typer.Typer) -> None:
@@ -23,9 +24,9 @@ def alfred(
         "--alfred-root",
         help="ALFRED data root (json_2.1.0/, layouts/); default $SLHSP_ALFRED",
     ),
-    workers: int = typer.Option(2, help="worker processes"),
+    workers: int = workers_option(),
     skip_bad: bool = typer.Option(False, "--skip-bad", help="skip unreadable trials, list them"),
-    limit: int | None = typer.Option(None, help="only the first N trials of the split"),
+    limit: int | None = limit_option("trials of the split"),
     as_json: bool = typer.Option(False, "--json", help="print the summary as one JSON object"),
 ) -> None:
     """Build the episodes of an ALFRED split (expert replayed in the symbolic simulator)."""
@@ -37,7 +38,7 @@ def alfred(
 
     with user_errors(ValueError, OSError, TrialError):
         report = build_episodes(
-            split, alfred_root, workers=workers, limit=limit, skip_bad=skip_bad,
+            split, alfred_root, workers=resolve_workers(workers), limit=limit, skip_bad=skip_bad,
             progress=not as_json,
         )  # fmt: skip
         if not report.episodes:

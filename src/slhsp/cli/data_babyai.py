@@ -7,6 +7,7 @@ from pathlib import Path
 import typer
 
 from slhsp.cli.errors import user_errors
+from slhsp.cli.options import resolve_workers, workers_option
 
 
 def register(app: typer.Typer) -> None:
@@ -23,9 +24,7 @@ def babyai(
     out: Path = typer.Option(
         ..., "--out", help="episode store to write (e.g. data/boss-train.npz)"
     ),
-    workers: int | None = typer.Option(
-        None, "--workers", min=1, help="processes (default: every core)"
-    ),
+    workers: int = workers_option(),
     progress: bool = typer.Option(True, "--progress/--no-progress", help="show a progress bar"),
 ) -> None:
     """Generate expert demonstrations with minigrid's bot; subtasks are the mission's leaves.
@@ -38,7 +37,9 @@ def babyai(
 
     with user_errors():
         level_id = resolve_level(level)
-        demos = write_demo_store(level_id, episodes, seed, out, workers=workers, progress=progress)
+        demos = write_demo_store(
+            level_id, episodes, seed, out, workers=resolve_workers(workers), progress=progress
+        )
     for line in demos.summary_lines():
         typer.echo(line)
     typer.echo(f"wrote {out} and {report_path(out)}")

@@ -7,6 +7,7 @@ from pathlib import Path
 import typer
 
 from slhsp.cli.errors import fail, user_errors
+from slhsp.cli.options import resolve_workers, workers_option
 
 
 def register(app: typer.Typer) -> None:
@@ -24,7 +25,7 @@ def make(
     split: str = typer.Option(..., "--split", help="one of the environment's splits"),
     out: Path = typer.Option(..., "--out", help="episode store to write (.npz)"),
     root: Path | None = typer.Option(None, "--root", help="the environment's data root"),
-    workers: int | None = typer.Option(None, "--workers", min=1, help="processes"),
+    workers: int = workers_option(),
     progress: bool = typer.Option(True, "--progress/--no-progress", help="progress bars"),
 ) -> None:
     """Build a split with the environment's own data builder (its ``EnvSpec``)."""
@@ -43,7 +44,9 @@ def make(
         spec = find_env(env)
         if split not in spec.splits:
             raise ValueError(f"--split {split!r}: {env} has {', '.join(spec.splits)}")
-        request = DataRequest(split, out, str(root) if root else None, workers, progress, values)
+        request = DataRequest(
+            split, out, str(root) if root else None, resolve_workers(workers), progress, values
+        )
         lines = spec.build_data(request, lambda line: typer.echo(line, err=True))
     for line in lines:
         typer.echo(line)

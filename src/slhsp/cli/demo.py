@@ -7,6 +7,7 @@ from pathlib import Path
 import typer
 
 from slhsp.cli.errors import user_errors
+from slhsp.cli.options import resolve_workers, workers_option
 
 
 def register(app: typer.Typer) -> None:
@@ -16,12 +17,12 @@ def register(app: typer.Typer) -> None:
 
 def demo(
     out: Path = typer.Option(Path("runs/demo"), "--out", help="folder for the demo's files"),
-    workers: int = typer.Option(0, "--workers", help="processes (0: one per core)"),
+    workers: int = workers_option("processes"),
     progress: bool = typer.Option(True, "--progress/--no-progress", help="progress bars"),
 ) -> None:
     """BabyAI end to end: demonstrations, SLHSP (10 % and 100 %) and pseudo-label (10 %).
 
-    Generates BossLevel bot demonstrations (no download), trains the three runs, evaluates
+    Generates MiniBossLevel bot demonstrations (no download), trains the three runs, evaluates
     each offline (v_exact) and online (v_subtask, v_task with PLW) on the valid split, prints
     the comparison table and writes it with the plots (training curves, v_exact against
     annotation, t-SNE of skills) into OUT. Running it again reuses what is done.
@@ -38,7 +39,7 @@ def demo(
 
     errors = (ConfigError, RunError, EpisodeStoreError, EvaluationError, ValueError, OSError)
     with user_errors(*errors):
-        setup = demo_setup(out, workers if workers > 0 else None, progress)
+        setup = demo_setup(out, resolve_workers(workers), progress)
         activity = run_experiment(DEMO, setup, say, folder=out)
     typer.echo((out / "demo.md").read_text())
     typer.echo(

@@ -20,7 +20,7 @@ def user_errors(*kinds: type[BaseException]) -> Iterator[None]:
         raise typer.Exit(code=2) from error
 
 
-def fail(message: str) -> NoReturn:
-    """Print ``message`` as an error and exit with status 2."""
+def fail(message: str, code: int = 2) -> NoReturn:
+    """Print ``message`` as an error and exit with status ``code`` (2: a user error)."""
     typer.secho(f"error: {message}", fg=typer.colors.RED, err=True)
-    raise typer.Exit(code=2)
+    raise typer.Exit(code=code)

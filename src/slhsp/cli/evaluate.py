@@ -8,6 +8,7 @@ from pathlib import Path
 import typer
 
 from slhsp.cli.errors import fail, user_errors
+from slhsp.cli.options import batch_size_option, limit_option, resolve_workers, workers_option
 
 ROOT_HELP = "ALFRED data root (holds json_2.1.0/ and layouts/); default: $SLHSP_ALFRED"
 
@@ -42,13 +43,9 @@ def evaluate(
         "(ground-truth plan texts), boundaries (a subtask ends when its ALFRED check holds), "
         "manipulation (the expert's actions inside non-navigation subtasks)",
     ),
-    workers: int = typer.Option(
-        0, "--workers", help="worker processes for the online parts (0: one per core)"
-    ),
-    batch_size: int = typer.Option(
-        64, "--batch-size", help="episodes stepped in lockstep per batch"
-    ),
-    limit: int | None = typer.Option(None, "--limit", help="only the first N episodes"),
+    workers: int = workers_option("worker processes for the online parts"),
+    batch_size: int = batch_size_option(),
+    limit: int | None = limit_option(),
     store: Path | None = typer.Option(
         None, "--store", help="episode store to evaluate (instead of the run config's)"
     ),
@@ -89,10 +86,7 @@ def evaluate(
         import yaml
 
         agent_overrides[key.removeprefix("agent.")] = yaml.safe_load(value)
-    if workers <= 0:
-        import os
-
-        workers = len(os.sched_getaffinity(0))
+    workers = resolve_workers(workers)
     options = EvaluationOptions(
         split=split,
         offline=offline if chosen else not (nav or oracle),

@@ -7,6 +7,7 @@ from pathlib import Path
 import typer
 
 from slhsp.cli.errors import user_errors
+from slhsp.cli.options import limit_option, resolve_workers, workers_option
 
 ROOT_HELP = "ALFRED data root (holds json_2.1.0/ and layouts/); default: $SLHSP_ALFRED"
 
@@ -24,10 +25,10 @@ def experiment(
     preset: str = typer.Option(..., "--preset", help="config preset (cpu, babyai, ...) or YAML"),
     seeds: int = typer.Option(1, "--seeds", min=1, help="run seeds 0 .. K-1"),
     out: Path = typer.Option(Path("results"), "--out", help="results folder"),
-    workers: int = typer.Option(0, "--workers", help="evaluation processes (0: one per core)"),
+    workers: int = workers_option("evaluation processes"),
     alfred_root: Path | None = typer.Option(None, "--alfred-root", help=ROOT_HELP),
     data: Path | None = typer.Option(None, "--data", help="episode stores (default data/ENV)"),
-    limit: int | None = typer.Option(None, "--limit", min=1, help="evaluate the first N only"),
+    limit: int | None = limit_option("episodes of each split"),
     level: str = typer.Option("BossLevel", "--babyai-level", help="BabyAI level"),
     train_episodes: int = typer.Option(2000, "--babyai-train", min=1, help="BabyAI train demos"),
     valid_episodes: int = typer.Option(200, "--babyai-valid", min=1, help="BabyAI valid demos"),
@@ -57,7 +58,7 @@ def experiment(
     from slhsp.envs.babyai.spec import BabyAIData
     from slhsp.evaluation.runner import EvaluationError
     from slhsp.experiments.catalog import experiment_named
-    from slhsp.experiments.setup import Setup, default_workers
+    from slhsp.experiments.setup import Setup
     from slhsp.experiments.sweep import experiment_evaluations, plan_lines, run_experiment
     from slhsp.training.run import RunError
 
@@ -69,7 +70,7 @@ def experiment(
         chosen = experiment_named(name)
         setup = Setup(
             env=env, preset=preset, seeds=seeds, out=out,
-            workers=workers if workers > 0 else default_workers(), limit=limit,
+            workers=resolve_workers(workers), limit=limit,
             alfred_root=str(alfred_root) if alfred_root is not None else None, data_dir=data,
             data_settings=BabyAIData(level, train_episodes, valid_episodes).settings()
             if env == "babyai" else None, progress=progress,

@@ -7,8 +7,11 @@ from pathlib import Path
 import typer
 
 from slhsp.cli.errors import user_errors
+from slhsp.cli.options import limit_option
 
-plot_app = typer.Typer(help="Pictures of a run: training curves, t-SNE of its skills.")
+plot_app = typer.Typer(
+    help="Pictures of a run: training curves, t-SNE of its skills.", rich_markup_mode="markdown"
+)
 
 
 def register(app: typer.Typer) -> None:
@@ -38,7 +41,7 @@ def tsne(
     ),
     per_kind: int = typer.Option(100, "--per-type", min=1, help="subtasks per subtask type"),
     perplexity: float = typer.Option(20.0, "--perplexity", help="t-SNE perplexity"),
-    limit: int | None = typer.Option(None, "--limit", min=1, help="first N episodes only"),
+    limit: int | None = limit_option(),
     seed: int = typer.Option(0, "--seed", help="seed of the subtask choice and the samples"),
 ) -> None:
     """Figure 5 for one run: t-SNE of skill-prior and skill-posterior samples per subtask type."""

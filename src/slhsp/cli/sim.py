@@ -8,13 +8,16 @@ from pathlib import Path
 import typer
 
 from slhsp.cli.errors import user_errors
+from slhsp.cli.options import limit_option, resolve_workers, workers_option
 
 ROOT_HELP = "ALFRED data root (holds json_2.1.0/ and layouts/); default: $SLHSP_ALFRED"
 
 
 def register(app: typer.Typer) -> None:
     """Add the `sim` command group to ``app``."""
-    sim_app = typer.Typer(help="Symbolic ALFRED simulator.", no_args_is_help=True)
+    sim_app = typer.Typer(
+        help="Symbolic ALFRED simulator.", no_args_is_help=True, rich_markup_mode="markdown"
+    )
     sim_app.command("replay")(replay)
     sim_app.command("ceiling")(ceiling)
     sim_app.command("bench")(bench)
@@ -26,8 +29,8 @@ def register(app: typer.Typer) -> None:
 def replay(
     split: str = typer.Option("valid_seen", help="train, valid_seen or valid_unseen"),
     alfred_root: Path | None = typer.Option(None, "--alfred-root", help=ROOT_HELP),
-    workers: int = typer.Option(1, help="worker processes"),
-    limit: int | None = typer.Option(None, help="replay only the first N trials"),
+    workers: int = workers_option(),
+    limit: int | None = limit_option("trials"),
     skip_bad: bool = typer.Option(False, "--skip-bad", help="skip unreadable trials, list them"),
     as_json: bool = typer.Option(False, "--json", help="print one JSON object"),
 ) -> None:
@@ -37,7 +40,7 @@ def replay(
 
     with user_errors(ValueError, OSError, TrialError):
         report = replay_split(
-            split, alfred_root, workers=workers, limit=limit, skip_bad=skip_bad,
+            split, alfred_root, workers=resolve_workers(workers), limit=limit, skip_bad=skip_bad,
             progress=not as_json,
         )  # fmt: skip
     summary = report.to_dict()
@@ -70,8 +73,8 @@ def ceiling(
         "pose", "--nav", help="navigator: expert (its own actions), pose or scene"
     ),
     alfred_root: Path | None = typer.Option(None, "--alfred-root", help=ROOT_HELP),
-    workers: int = typer.Option(1, help="worker processes"),
-    limit: int | None = typer.Option(None, help="only the first N trials"),
+    workers: int = workers_option(),
+    limit: int | None = limit_option("trials"),
     out: Path | None = typer.Option(None, "--out", help="also write every outcome here (JSONL)"),
     as_json: bool = typer.Option(False, "--json", help="print one JSON line"),
 ) -> None:
@@ -89,7 +92,12 @@ def ceiling(
 
     with user_errors(ValueError, OSError):
         summary, outcomes = run_ceiling(
-            split, nav, alfred_root, workers=workers, limit=limit, progress=not as_json
+            split,
+            nav,
+            alfred_root,
+            workers=resolve_workers(workers),
+            limit=limit,
+            progress=not as_json,
         )
         if out is not None:
             write_jsonl(out, [asdict(o) for o in outcomes])
@@ -107,7 +115,9 @@ def bench(
     replay_split: str | None = typer.Option(
         "train", "--replay-split", help="split whose full replay is timed ('' to skip)"
     ),
-    replay_workers: int = typer.Option(2, help="processes for the timed replay"),
+    replay_workers: int = typer.Option(
+        0, "--replay-workers", min=0, help="processes for the timed replay (0: one per core)"
+    ),
     as_json: bool = typer.Option(False, "--json", help="print one JSON object"),
 ) -> None:
     """Time random stepping, view computation, lockstep envs and a split's replay; RSS."""
@@ -116,7 +126,7 @@ def bench(
     with user_errors():
         result = run_bench(
             alfred_root, steps=steps, seed=seed, replay=replay_split or None,
-            replay_workers=replay_workers,
+            replay_workers=resolve_workers(replay_workers),
         )  # fmt: skip
     if as_json:
         typer.echo(json.dumps(result))

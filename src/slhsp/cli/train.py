@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 from pathlib import Path
 
 import typer
 
-from slhsp.cli.errors import user_errors
+from slhsp.cli.errors import fail, user_errors
 
 
 def register(app: typer.Typer) -> None:
@@ -48,8 +49,26 @@ def train(
     def log(line: str) -> None:
         typer.echo(line, err=True)
 
+    from slhsp.training.distributed import launched_world_size
+    from slhsp.training.lock import RunBusy, run_lock
+
     with user_errors(ConfigError, RunError, EpisodeStoreError, FileNotFoundError, ValueError):
         resolved = load_config(config, overrides or [])
         wanted = None if "all" in stage else stage
-        metrics = train_method(resolved, out, wanted, log=log)
+        # torchrun's ranks share the folder; one `slhsp train` (or sweep) at a time otherwise
+        lock = run_lock(out) if launched_world_size() == 1 else contextlib.nullcontext()
+        try:
+            with lock:
+                metrics = train_method(resolved, out, wanted, log=log)
+        except RunBusy as busy:
+            fail(
+                f"{out} is in use by {busy.holder} (another `slhsp train` or sweep); wait for "
+                "it to finish or stop it, then run this command again"
+            )
+        except KeyboardInterrupt:
+            fail(
+                f"interrupted: the finished stages are kept in {out}, and the stage that was "
+                "training resumes from its last checkpoint when this command is run again",
+                code=130,
+            )
     typer.echo(json.dumps(metrics, indent=2))

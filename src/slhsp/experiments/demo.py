@@ -1,6 +1,6 @@
 """The one-command demo (``slhsp demo``): the whole method end to end on BabyAI, in minutes.
 
-It generates BossLevel bot demonstrations (``DEMO_DATA``, no download), trains SLHSP with 10 %
+It generates MiniBossLevel bot demonstrations (``DEMO_DATA``, no download), trains SLHSP with 10 %
 and with 100 % annotations and the pseudo-label baseline with 10 % (preset ``demo``, sized to
 run in well under 15 minutes on 2 CPU cores), evaluates each offline (``v_exact``) and online
 (``v_task`` with PLW, ``v_subtask``) on the valid split, and writes into the output folder:
@@ -26,8 +26,9 @@ from slhsp.experiments.figures import write_tsne_files
 from slhsp.experiments.output import markdown_table, number, write_csv, write_markdown
 from slhsp.experiments.registry import EvalSpec, RunSpec, setting_label
 from slhsp.experiments.results import Results
-from slhsp.experiments.setup import Setup, default_workers
+from slhsp.experiments.setup import Setup
 from slhsp.experiments.sweep import Experiment
+from slhsp.machine import cores
 
 Log = Callable[[str], None]
 DEMO_PRESET = "demo"
@@ -56,7 +57,7 @@ def demo_setup(out: Path, workers: int | None = None, progress: bool = True) -> 
         preset=DEMO_PRESET,
         seeds=1,
         out=out,
-        workers=workers or default_workers(),
+        workers=workers or cores(),
         data_dir=out / "data",
         data_settings=DEMO_DATA.settings(),
         progress=progress,

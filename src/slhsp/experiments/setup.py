@@ -14,7 +14,6 @@ BabyAI's level, sizes and dataset seeds, distinct per split, from
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,17 +22,10 @@ from typing import Any
 from slhsp.config import Config, load_config
 from slhsp.envs.spec import DataRequest, EnvSpec
 from slhsp.experiments.registry import RunSpec
+from slhsp.machine import cores
 from slhsp.registry import env_names, find_env, method_names
 
 Log = Callable[[str], None]
-
-
-def default_workers() -> int:
-    """The number of cores this process may use."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        return os.cpu_count() or 1
 
 
 @dataclass(frozen=True)
@@ -44,7 +36,7 @@ class Setup:
     preset: str
     seeds: int = 1
     out: Path = Path("results")
-    workers: int = field(default_factory=default_workers)
+    workers: int = field(default_factory=cores)
     limit: int | None = None  # evaluate only the first N episodes of each split
     alfred_root: str | None = None
     data_dir: Path | None = None  # default: data/<env>

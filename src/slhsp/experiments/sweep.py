@@ -19,9 +19,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from slhsp.experiments.jobs import evaluation_done, missing_stages, run_evaluation
-from slhsp.experiments.lock import RunBusy, run_lock
 from slhsp.experiments.registry import EvalSpec, RunSpec, stages_to_train
 from slhsp.experiments.setup import Setup, missing_stores, prepare_stores
+from slhsp.training.lock import RunBusy, run_lock
 
 Log = Callable[[str], None]
 Writer = Callable[[Setup, Path, Log], list[Path]]

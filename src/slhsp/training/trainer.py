@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import csv
 import gc
+import logging
 import math
 import random
 import time
@@ -67,6 +68,7 @@ from slhsp.training.checkpoint import CheckpointError
 # A metric is a sum over the batch's units (divided by the unit count when logged) or a pair
 # (sum, denominator) for metrics with their own denominator (e.g. accuracy on interaction steps).
 
+LOGGER = logging.getLogger(__name__)
 CHECKPOINT = "checkpoint.pt"
 WEIGHTS = "model.safetensors"
 DONE = "done.json"
@@ -614,6 +616,14 @@ def _resume(self: _StageRun) -> None:
         raise CheckpointError(f"{path}: does not fit the model: {error}") from error
     self.optimizer.load_state_dict(state["optimizer"])
     self.step, self.epoch, self.position = state["step"], state["epoch"], state["position"]
+    if self.ctx.is_main:
+        LOGGER.info(
+            "%s: resuming from its checkpoint at step %d (epoch %d of %d)",
+            self.stage,
+            self.step,
+            self.epoch + 1,
+            self.optim.epochs,
+        )
     self.history = list(state["history"])
     self.sums.load(state["sums"])
 

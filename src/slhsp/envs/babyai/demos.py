@@ -43,6 +43,7 @@ from slhsp.envs.babyai.mission import (
     subtask_spec,
 )
 from slhsp.envs.babyai.observation import encode_observation
+from slhsp.machine import cores
 
 ENV_NAME = "babyai"
 MAX_CHUNK = 25
@@ -188,14 +189,6 @@ class DemoSet:
         return lines
 
 
-def default_workers() -> int:
-    """The number of cores this process may use."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        return os.cpu_count() or 1
-
-
 def generate_demos(
     level_id: str, episodes: int, seed: int, workers: int | None = None, progress: bool = True
 ) -> DemoSet:
@@ -203,7 +196,7 @@ def generate_demos(
     if episodes < 1:
         raise ValueError(f"--episodes must be at least 1, got {episodes}")
     pairs = [(index, env_seed(level_id, seed, index)) for index in range(episodes)]
-    workers = max(1, min(workers or default_workers(), episodes))
+    workers = max(1, min(workers or cores(), episodes))
     size = max(1, min(MAX_CHUNK, math.ceil(episodes / (8 * workers))))
     chunks = [(level_id, pairs[i : i + size]) for i in range(0, episodes, size)]
     result = DemoSet(level_id=level_id, user_seed=seed, attempted=episodes, workers=workers)

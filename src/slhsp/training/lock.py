@@ -1,4 +1,4 @@
-"""A run folder's lock: two sweeps started side by side never train or evaluate one run at once.
+"""A run folder's lock: two processes (sweeps, `slhsp train`) never work on one run at once.
 
 The lock is an advisory ``flock`` on ``<run>/.lock``: the kernel drops it when its process
 ends, however it ends, so a crashed sweep leaves no stale lock behind. The file keeps the

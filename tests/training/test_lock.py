@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from slhsp.experiments.lock import RunBusy, run_lock
+from slhsp.training.lock import RunBusy, run_lock
 
 
 def test_a_second_holder_is_refused_with_the_first_holders_pid(tmp_path: Path) -> None:
@@ -28,7 +28,7 @@ def test_a_killed_holder_leaves_no_stale_lock(tmp_path: Path) -> None:
     holder = (
         "import os, sys\n"
         "from pathlib import Path\n"
-        "from slhsp.experiments.lock import run_lock\n"
+        "from slhsp.training.lock import run_lock\n"
         "with run_lock(Path(sys.argv[1])):\n"
         "    print('held', flush=True)\n"
         "    sys.stdin.readline()\n"
