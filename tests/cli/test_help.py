@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import itertools
+
 import pytest
 from typer.testing import CliRunner
 
 from slhsp.cli import app
 
-COMMANDS = [[], ["train"], ["evaluate"], ["experiment"], ["demo"], ["data", "babyai"],
-            ["data", "alfred"], ["data", "make"], ["sim", "replay"], ["sim", "ceiling"]]  # fmt: skip
+COMMANDS = [
+    [], ["train"], ["evaluate"], ["experiment"], ["demo"], ["data", "babyai"], ["data", "alfred"],
+    ["data", "make"], ["sim", "replay"], ["sim", "ceiling"],
+]  # fmt: skip
 
 
 @pytest.mark.parametrize("command", COMMANDS, ids=lambda c: " ".join(c) or "slhsp")
@@ -17,7 +21,7 @@ def test_help_paragraphs_wrap_to_the_terminal(command: list[str]) -> None:
     assert result.exit_code == 0, result.output
     description = result.output.split("╭")[0].splitlines()
     lines = [line.strip() for line in description]
-    for line, following in zip(lines, lines[1:], strict=False):
+    for line, following in itertools.pairwise(lines):
         # a line cut short inside a paragraph (the docstring's own line break) is followed by
         # more text of the same paragraph although the terminal had room for its next word
         if line and following and not line.startswith("Usage:"):

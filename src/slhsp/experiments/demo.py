@@ -1,7 +1,7 @@
 """The one-command demo (``slhsp demo``): the whole method end to end on BabyAI, in minutes.
 
-It generates MiniBossLevel bot demonstrations (``DEMO_DATA``, no download), trains SLHSP with 10 %
-and with 100 % annotations and the pseudo-label baseline with 10 % (preset ``demo``, sized to
+It generates MiniBossLevel bot demonstrations (``DEMO_DATA``, no download), trains SLHSP with
+10 % and with 100 % annotations and the pseudo-label baseline with 10 % (preset ``demo``, sized to
 run in well under 15 minutes on 2 CPU cores), evaluates each offline (``v_exact``) and online
 (``v_task`` with PLW, ``v_subtask``) on the valid split, and writes into the output folder:
 
