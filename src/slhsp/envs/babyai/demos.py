@@ -14,11 +14,14 @@ attempts is the same whatever the number of workers, and stored in index order.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import multiprocessing
 import os
+import signal
 import tempfile
+import threading
 import time
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
@@ -58,14 +61,42 @@ class DemoFailure:
     reason: str
 
 
+DEMO_SECONDS = 20.0
+"""Longest the bot may take for one demonstration (a normal one takes milliseconds)."""
+
+
 class _Failed(Exception):
     """Internal: the bot's rollout did not produce a valid demonstration."""
 
 
-def demonstrate(env: RoomGridLevel, level_id: str, index: int, seed: int) -> Episode | DemoFailure:
-    """The bot's demonstration of env seed ``seed`` of ``env`` (a ``make_level`` instance)."""
+@contextlib.contextmanager
+def _time_limit(seconds: float) -> Iterator[None]:
+    """Raise ``_Failed`` in this thread after ``seconds`` (the bot's search can run forever on
+    some seeds, growing without bound); no limit off the main thread, where signals cannot go."""
+    if seconds <= 0 or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def expire(signum: int, frame: Any) -> None:
+        raise _Failed(f"bot time limit {seconds:g} s reached")
+
+    previous = signal.signal(signal.SIGALRM, expire)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
     try:
-        return _rollout(env, level_id, seed)
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+
+
+def demonstrate(
+    env: RoomGridLevel, level_id: str, index: int, seed: int, seconds: float = DEMO_SECONDS
+) -> Episode | DemoFailure:
+    """The bot's demonstration of env seed ``seed`` of ``env`` (a ``make_level`` instance),
+    or why there is none (the bot failed, hit the level's step limit or ``seconds``)."""
+    try:
+        with _time_limit(seconds):
+            return _rollout(env, level_id, seed)
     except _Failed as failure:
         return DemoFailure(index=index, seed=seed, reason=str(failure))
     except EpisodeError as error:
@@ -131,12 +162,16 @@ def _rollout(env: RoomGridLevel, level_id: str, seed: int) -> Episode:
     )
 
 
-def _run_chunk(task: tuple[str, Sequence[tuple[int, int]]]) -> list[Episode | DemoFailure]:
+Chunk = tuple[str, Sequence[tuple[int, int]], float]
+"""A worker's task: level, (index, env seed) pairs, the bot's time limit per demonstration."""
+
+
+def _run_chunk(task: Chunk) -> list[Episode | DemoFailure]:
     """Worker: the demonstrations of one chunk of (index, env seed) pairs, in order."""
-    level_id, pairs = task
+    level_id, pairs, seconds = task
     env = make_level(level_id)
     with quiet():
-        return [demonstrate(env, level_id, index, seed) for index, seed in pairs]
+        return [demonstrate(env, level_id, index, seed, seconds) for index, seed in pairs]
 
 
 @dataclass
@@ -190,15 +225,21 @@ class DemoSet:
 
 
 def generate_demos(
-    level_id: str, episodes: int, seed: int, workers: int | None = None, progress: bool = True
+    level_id: str,
+    episodes: int,
+    seed: int,
+    workers: int | None = None,
+    progress: bool = True,
+    seconds: float = DEMO_SECONDS,
 ) -> DemoSet:
-    """Demonstrations of env seeds ``env_seed(level_id, seed, i)`` for ``i < episodes``."""
+    """Demonstrations of env seeds ``env_seed(level_id, seed, i)`` for ``i < episodes``; a seed
+    the bot cannot solve within its step limit or ``seconds`` is counted as a failure."""
     if episodes < 1:
         raise ValueError(f"--episodes must be at least 1, got {episodes}")
     pairs = [(index, env_seed(level_id, seed, index)) for index in range(episodes)]
     workers = max(1, min(workers or cores(), episodes))
     size = max(1, min(MAX_CHUNK, math.ceil(episodes / (8 * workers))))
-    chunks = [(level_id, pairs[i : i + size]) for i in range(0, episodes, size)]
+    chunks = [(level_id, pairs[i : i + size], seconds) for i in range(0, episodes, size)]
     result = DemoSet(level_id=level_id, user_seed=seed, attempted=episodes, workers=workers)
     start = time.perf_counter()
     with tqdm(total=episodes, desc=short_name(level_id), unit="demo", disable=not progress) as bar:
@@ -214,9 +255,7 @@ def generate_demos(
     return result
 
 
-def _map_chunks(
-    chunks: list[tuple[str, Sequence[tuple[int, int]]]], workers: int
-) -> Iterator[list[Episode | DemoFailure]]:
+def _map_chunks(chunks: list[Chunk], workers: int) -> Iterator[list[Episode | DemoFailure]]:
     if workers == 1:
         yield from map(_run_chunk, chunks)
         return

@@ -31,9 +31,23 @@ USER_SEED_BITS = 20
 INDEX_BITS = 24
 
 
+UNSOLVED = {
+    "BabyAI-KeyInBox-v0": "minigrid's bot asserts on every seed",
+    "BabyAI-PutNextS5N2Carrying-v1": "minigrid's bot finds no matching object on every seed",
+    "BabyAI-PutNextS6N3Carrying-v1": "minigrid's bot finds no matching object on every seed",
+    "BabyAI-PutNextS7N4Carrying-v1": "minigrid's bot finds no matching object on every seed",
+}
+"""Levels minigrid registers whose bot gives no demonstration (slow test: every other level
+gives some), left out of the known levels."""
+
+
 def level_ids() -> list[str]:
-    """Gymnasium ids of every BabyAI level that minigrid registers, in registration order."""
-    return [env_id for env_id in gymnasium.registry if env_id.startswith(LEVEL_PREFIX)]
+    """Gymnasium ids of the BabyAI levels the bot demonstrates, in registration order."""
+    return [
+        env_id
+        for env_id in gymnasium.registry
+        if env_id.startswith(LEVEL_PREFIX) and env_id not in UNSOLVED
+    ]
 
 
 def short_name(level_id: str) -> str:
@@ -50,6 +64,9 @@ def resolve_level(name: str) -> str:
     by_id = {env_id.lower(): env_id for env_id in ids}
     found = by_short.get(name.lower()) or by_id.get(name.lower())
     if found is None:
+        for unsolved, why in UNSOLVED.items():
+            if name.lower() in (unsolved.lower(), short_name(unsolved).lower()):
+                raise ValueError(f"BabyAI level {name!r} has no demonstrations: {why}")
         known = ", ".join(short_name(env_id) for env_id in ids)
         raise ValueError(f"unknown BabyAI level {name!r}; known levels: {known}")
     return found
