@@ -106,3 +106,29 @@ def test_the_readme_python_example_gives_what_evaluate_gives(
     assert [(o.episode_id, o.success, o.steps) for o in outcomes] == [
         (r["episode_id"], r["success"], r["steps"]) for r in rows if r["section"] == "tasks"
     ]
+
+
+def test_results_on_another_store_never_replace_the_split_s_own(
+    run: Path, babyai_stores: tuple[Path, Path], tmp_path: Path
+) -> None:
+    code, output = _evaluate(run)
+    assert code == 0, output
+    own = json.loads((run / "eval" / "valid.json").read_text())
+    other = tmp_path / "other.npz"
+    shutil.copy(babyai_stores[1], other)
+    code, output = _evaluate(run, "--store", str(other), "--offline")
+    assert code == 0, output
+    kept = json.loads((run / "eval" / "valid.json").read_text())
+    assert kept["tasks"] == own["tasks"] and kept["subtasks"] == own["subtasks"]
+    apart = json.loads((run / "eval" / "valid-store-other.json").read_text())
+    assert "offline" in apart and "tasks" not in apart
+
+
+def test_an_unwritable_result_folder_fails_before_any_work(run: Path, tmp_path: Path) -> None:
+    copy = tmp_path / "copy"
+    shutil.copytree(run, copy)
+    shutil.rmtree(copy / "eval", ignore_errors=True)
+    (copy / "eval").write_text("a file in the way")  # (permissions do not stop root)
+    code, output = _evaluate(copy, "--online")
+    assert code == 2 and "cannot write the results there" in output
+    assert "tasks:" not in output  # nothing was computed

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
@@ -195,7 +196,9 @@ def evaluate_run(
     if "tasks" in parts or "subtasks" in parts:
         environment.check()
     out = run_dir / "eval"
-    json_path, jsonl_path = out / f"{options.name}.json", out / f"{options.name}.jsonl"
+    name = _result_name(run_dir, config, store, options)
+    check_writable(out)
+    json_path, jsonl_path = out / f"{name}.json", out / f"{name}.jsonl"
     previous = _read_previous(json_path)
     rows = report_files.read_jsonl(jsonl_path)
     episodes = load_episodes(store)[: options.limit]
@@ -240,8 +243,37 @@ def evaluate_run(
         kept_rows += new_rows
     report_files.write_jsonl(jsonl_path, kept_rows)
     report_files.write_json(json_path, report)
-    report_files.write_text(out / f"{options.name}.md", report_files.markdown(report))
+    report_files.write_text(out / f"{name}.md", report_files.markdown(report))
     return report
+
+
+def _result_name(run_dir: Path, config: Config, store: Path, options: EvaluationOptions) -> str:
+    """The files' base name; results on a store other than the split's own are kept apart
+    (``-store-<stem>``), so they never replace the split's results."""
+    if options.store is None:
+        return options.name
+    try:
+        own = split_store(run_dir, config, options.split)
+    except EvaluationError:
+        own = None
+    if own is not None and own.resolve() == store.resolve():
+        return options.name
+    tag = "-".join(part for part in (f"store-{store.stem}", options.tag) if part)
+    return report_files.result_name(options.split, options.nav, options.oracles, tag)
+
+
+def check_writable(folder: Path) -> None:
+    """EvaluationError unless files can be written into ``folder`` (checked before any work)."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        probe = folder / f".write-check-{os.getpid()}"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as error:
+        raise EvaluationError(
+            f"{folder}: cannot write the results there ({error.strerror or error}); "
+            "make it writable or evaluate a copy of the run folder"
+        ) from None
 
 
 def _agent_config(config: Config, overrides: dict[str, Any]) -> AgentConfig:
