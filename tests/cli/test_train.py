@@ -19,3 +19,15 @@ def test_a_second_train_on_a_busy_run_folder_says_who_holds_it(tmp_path: Path) -
     assert result.exit_code == 2
     assert "is in use by pid" in result.output and "run this command again" in result.output
     assert not (run / "metrics.json").exists()
+
+
+def test_data_commands_check_their_output_before_generating(tmp_path: Path) -> None:
+    blocker = tmp_path / "file"
+    blocker.write_text("in the way")
+    for command in (
+        ["data", "babyai", "--level", "BossLevel", "--episodes", "2"],
+        ["data", "make", "--env", "babyai", "--split", "train", "level=BossLevel", "episodes=2"],
+    ):
+        result = CliRunner().invoke(app, [*command, "--out", str(blocker / "x.npz")])
+        assert result.exit_code == 2 and "is a file, not a folder" in result.output
+        assert "demonstrations" not in result.output  # nothing was generated

@@ -8,7 +8,7 @@ from pathlib import Path
 import typer
 
 from slhsp.cli.errors import user_errors
-from slhsp.cli.options import limit_option, resolve_workers, workers_option
+from slhsp.cli.options import limit_option, resolve_workers, workers_option, writable_output
 
 
 def register(app: typer.Typer) -> None:
@@ -37,6 +37,7 @@ def alfred(
     from slhsp.envs.alfred.trial import TrialError
 
     with user_errors(ValueError, OSError, TrialError):
+        writable_output(out)
         report = build_episodes(
             split, alfred_root, workers=resolve_workers(workers), limit=limit, skip_bad=skip_bad,
             progress=not as_json,

@@ -7,7 +7,7 @@ from pathlib import Path
 import typer
 
 from slhsp.cli.errors import user_errors
-from slhsp.cli.options import resolve_workers, workers_option
+from slhsp.cli.options import resolve_workers, workers_option, writable_output
 
 
 def register(app: typer.Typer) -> None:
@@ -36,6 +36,7 @@ def babyai(
     from slhsp.envs.babyai.levels import resolve_level
 
     with user_errors():
+        writable_output(out)
         level_id = resolve_level(level)
         demos = write_demo_store(
             level_id, episodes, seed, out, workers=resolve_workers(workers), progress=progress

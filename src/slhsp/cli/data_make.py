@@ -7,7 +7,7 @@ from pathlib import Path
 import typer
 
 from slhsp.cli.errors import fail, user_errors
-from slhsp.cli.options import resolve_workers, workers_option
+from slhsp.cli.options import resolve_workers, workers_option, writable_output
 
 
 def register(app: typer.Typer) -> None:
@@ -41,6 +41,7 @@ def make(
             fail(f"setting {item!r}: expected key=value")
         values[key] = yaml.safe_load(value)
     with user_errors(ValueError, OSError):
+        writable_output(out)
         spec = find_env(env)
         if split not in spec.splits:
             raise ValueError(f"--split {split!r}: {env} has {', '.join(spec.splits)}")

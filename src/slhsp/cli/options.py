@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
 from typing import Any
 
 import typer
@@ -27,3 +29,22 @@ def batch_size_option(default: int = 64, what: str = "episodes stepped in lockst
 def resolve_workers(workers: int) -> int:
     """``--workers`` as a count of processes (0: one per core)."""
     return workers if workers > 0 else cores()
+
+
+def writable_output(path: Path) -> Path:
+    """``path`` if a file can be written there (its folder is created), else an OSError naming
+    it: checked before the work that produces it."""
+    folder = path.parent
+    if path.is_dir():
+        raise OSError(f"{path}: is a folder; name a file to write")
+    above = next((p for p in (folder, *folder.parents) if p.exists()), None)
+    if above is not None and not above.is_dir():
+        raise OSError(f"{path}: cannot be written: {above} is a file, not a folder")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        probe = folder / f".write-check-{os.getpid()}"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as error:
+        raise OSError(f"{path}: cannot be written ({error.strerror or error})") from None
+    return path

@@ -7,7 +7,7 @@ from pathlib import Path
 import typer
 
 from slhsp.cli.errors import user_errors
-from slhsp.cli.options import limit_option
+from slhsp.cli.options import limit_option, writable_output
 
 plot_app = typer.Typer(
     help="Pictures of a run: training curves, t-SNE of its skills.", rich_markup_mode="markdown"
@@ -28,7 +28,7 @@ def curves(
     from slhsp.viz.curves import plot_curves
 
     with user_errors(FileNotFoundError, ValueError, OSError):
-        path = plot_curves(run, out or run / "curves.png")
+        path = plot_curves(run, writable_output(out or run / "curves.png"))
     typer.echo(f"wrote {path}")
 
 
@@ -55,10 +55,10 @@ def tsne(
     with user_errors(EvaluationError, RunError, FileNotFoundError, ValueError, OSError):
         if not (run / "config.yaml").is_file():
             raise FileNotFoundError(f"{run}: not a run folder (no config.yaml)")
+        target = writable_output(out or run / "plots" / f"tsne-{split}.png")
         store = split_store(run, read_run_config(run / "config.yaml"), split)
         episodes = [e for e in load_episodes(store)[:limit] if e.is_segmented]
         section = tsne_section(run, episodes, per_kind, perplexity, seed)
-        target = out or run / "plots" / f"tsne-{split}.png"
         title = f"t-SNE of skills: {run.name} on {split}"
         files = write_tsne_files(section, target.parent, target.stem, title)
     for path in files:
