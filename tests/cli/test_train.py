@@ -8,6 +8,7 @@ from typer.testing import CliRunner
 
 from slhsp.cli import app
 from slhsp.training.lock import run_lock
+from tests.training import fixtures
 
 
 def test_a_second_train_on_a_busy_run_folder_says_who_holds_it(tmp_path: Path) -> None:
@@ -31,3 +32,31 @@ def test_data_commands_check_their_output_before_generating(tmp_path: Path) -> N
         result = CliRunner().invoke(app, [*command, "--out", str(blocker / "x.npz")])
         assert result.exit_code == 2 and "is a file, not a folder" in result.output
         assert "demonstrations" not in result.output  # nothing was generated
+
+
+babyai_stores = fixtures.babyai_stores
+
+
+def test_damaged_weights_are_named_and_exactly_those_stages_retrain(
+    babyai_stores: tuple[Path, Path], tmp_path: Path
+) -> None:
+    train, valid = babyai_stores
+    run = tmp_path / "run"
+    command = ["train", "--config", "tiny", "--out", str(run), f"data.train={train}",
+               f"data.valid.valid={valid}", "trainer.num_threads=1"]  # fmt: skip
+    assert CliRunner().invoke(app, command).exit_code == 0
+    before = {p.parent.name: p.read_bytes() for p in run.glob("*/model.safetensors")}
+    weights = run / "skills" / "model.safetensors"
+    weights.write_bytes(weights.read_bytes()[:1000])  # truncated
+    result = CliRunner().invoke(
+        app, ["evaluate", "--run", str(run), "--split", "valid", "--workers", "1", "--online"]
+    )
+    assert result.exit_code == 2 and "skills stage's weights are damaged" in result.output
+    assert f"slhsp train --config {run / 'config.yaml'} --out {run}" in result.output
+    assert "Traceback" not in result.output
+    result = CliRunner().invoke(app, ["train", "--config", str(run / "config.yaml"), "--out",
+                                      str(run), "trainer.num_threads=1"])  # fmt: skip
+    assert result.exit_code == 0, result.output
+    assert "damaged weights: retraining skills, prior, describer" in result.output
+    after = {p.parent.name: p.read_bytes() for p in run.glob("*/model.safetensors")}
+    assert after["skills"] == before["skills"] and after["separator"] == before["separator"]

@@ -52,7 +52,10 @@ def train(
     from slhsp.training.distributed import launched_world_size
     from slhsp.training.lock import RunBusy, run_lock
 
-    with user_errors(ConfigError, RunError, EpisodeStoreError, FileNotFoundError, ValueError):
+    from slhsp.training.checkpoint import CheckpointError
+
+    errors = (ConfigError, RunError, EpisodeStoreError, CheckpointError, FileNotFoundError)
+    with user_errors(*errors, ValueError):
         resolved = load_config(config, overrides or [])
         wanted = None if "all" in stage else stage
         # torchrun's ranks share the folder; one `slhsp train` (or sweep) at a time otherwise

@@ -13,6 +13,7 @@ safetensors files (shared tensors such as tied embeddings are stored once).
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import json
 import os
 from collections.abc import Callable, Iterator
@@ -85,6 +86,15 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
 def save_weights(model: torch.nn.Module, path: str | Path) -> None:
     """Write the model's full state dict as safetensors, atomically."""
     atomic_write(path, lambda temporary: save_model(model, str(temporary)))
+
+
+def file_sha256(path: str | Path) -> str:
+    """The SHA-256 of a file's bytes (hex)."""
+    digest = hashlib.sha256()
+    with Path(path).open("rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
 
 
 def load_weights(model: torch.nn.Module, path: str | Path) -> None:

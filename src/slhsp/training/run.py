@@ -20,6 +20,7 @@ evaluation); ``build_*`` make untrained ones from a configuration.
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -35,7 +36,16 @@ from slhsp.models.prior import SkillPrior
 from slhsp.models.separator import Separator
 from slhsp.models.skills import SkillModel
 from slhsp.training import checkpoint
-from slhsp.training.trainer import WEIGHTS, load_weights, stage_dir, stage_done
+from slhsp.training.checkpoint import CheckpointError
+from slhsp.training.trainer import (
+    DONE,
+    WEIGHTS,
+    load_weights,
+    stage_dir,
+    stage_done,
+    verify_weights,
+    weights_problem,
+)
 
 CONFIG = "config.yaml"
 SPLIT = "split.json"
@@ -167,7 +177,35 @@ def require_stage(run_dir: Path, stage: str, needed_by: str) -> Path:
             f"{run_dir}: {needed_by} needs the {stage!r} stage, which has not finished there; "
             f"run `slhsp train ... --out {run_dir} --stage {stage}` first"
         )
+    try:
+        verify_weights(run_dir, stage)
+    except CheckpointError as error:
+        raise RunError(f"{run_dir}: {error}") from None
     return stage_dir(run_dir, stage) / WEIGHTS
+
+
+def repair_damaged(run_dir: Path, stages: Sequence[str], outputs: Mapping[str, str]) -> list[str]:
+    """Unfinish the first stage of ``stages`` (pipeline order) whose weights are damaged and
+    every finished stage after it (built on it), so that training runs exactly those again;
+    ``outputs``: the file each weightless stage writes. Returns the stages unfinished."""
+    damaged = next((i for i, s in enumerate(stages) if weights_problem(run_dir, s)), None)
+    if damaged is None:
+        return []
+    undone = []
+    metrics = checkpoint.read_json(run_dir / METRICS) if (run_dir / METRICS).is_file() else {}
+    for stage in stages[damaged:]:
+        folder = stage_dir(run_dir, stage)
+        marker, output = folder / DONE, outputs.get(stage)
+        if marker.is_file() or stage in metrics or (output and (run_dir / output).is_file()):
+            undone.append(stage)
+        marker.unlink(missing_ok=True)
+        (folder / WEIGHTS).unlink(missing_ok=True)
+        if output:
+            (run_dir / output).unlink(missing_ok=True)
+        metrics.pop(stage, None)
+    if (run_dir / METRICS).is_file():
+        write_json(run_dir / METRICS, metrics)
+    return undone
 
 
 @dataclass

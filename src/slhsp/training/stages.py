@@ -52,6 +52,7 @@ from slhsp.data.episode import Episode
 from slhsp.data.sparse import SparseSplit, sparse_split
 from slhsp.data.store import load_episodes
 from slhsp.data.text import encode_texts, load_tokenizer, save_tokenizer, train_tokenizer
+from slhsp.methods import find_method
 from slhsp.models.describer import Describer
 from slhsp.models.separator import Separator, inverse_frequency_weights
 from slhsp.training import distributed
@@ -85,6 +86,7 @@ from slhsp.training.run import (
     build_skills,
     environment_spaces,
     read_json,
+    repair_damaged,
     require_stage,
     stage_finished,
     update_metrics,
@@ -191,6 +193,10 @@ def prepare_run(
     if ctx.is_main:
         folder.mkdir(parents=True, exist_ok=True)
         _check_config(config, folder)
+        method = find_method(config.method)
+        undone = repair_damaged(folder, method.stages, method.output_files)
+        if undone:
+            log(f"{folder}: damaged weights: retraining {', '.join(undone)}")
     if train is None:
         if not config.data.train:
             raise RunError("data.train is empty: give the train episode store (data.train=PATH)")

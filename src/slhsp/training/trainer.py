@@ -152,6 +152,44 @@ def stage_done(run_dir: Path, stage: str) -> bool:
     return (folder / DONE).is_file() and (folder / WEIGHTS).is_file()
 
 
+def weights_problem(run_dir: Path, stage: str) -> str | None:
+    """What is wrong with a finished stage's weights (None: nothing, or not finished): missing,
+    another hash than the one ``done.json`` recorded, or not a readable safetensors file."""
+    folder = stage_dir(run_dir, stage)
+    if not (folder / DONE).is_file():
+        return None
+    weights = folder / WEIGHTS
+    if not weights.is_file():
+        return f"{weights} is missing"
+    try:
+        recorded = checkpoint.read_json(folder / DONE).get("sha256")
+    except (OSError, ValueError, AttributeError):
+        return f"{folder / DONE} is unreadable"
+    if recorded is not None:
+        if checkpoint.file_sha256(weights) != recorded:
+            return f"{weights} is not the file training wrote (its hash differs)"
+        return None
+    try:  # written before hashes were recorded: at least a readable safetensors file
+        from safetensors import safe_open
+
+        with safe_open(str(weights), "pt") as handle:
+            list(handle.keys())
+    except Exception as error:  # safetensors raises its own error types
+        return f"{weights} is not a readable safetensors file ({type(error).__name__})"
+    return None
+
+
+def verify_weights(run_dir: Path, stage: str) -> None:
+    """CheckpointError, in one line that says how to recover, when ``weights_problem``."""
+    problem = weights_problem(run_dir, stage)
+    if problem is not None:
+        raise CheckpointError(
+            f"the {stage} stage's weights are damaged: {problem}; `slhsp train --config "
+            f"{Path(run_dir) / 'config.yaml'} --out {run_dir}` retrains {stage} and the stages "
+            "built on it"
+        )
+
+
 def load_weights(model: torch.nn.Module, path: Path) -> None:
     """Load a stage's ``model.safetensors`` into ``model`` (strict; errors name the file)."""
     checkpoint.load_weights(model, path)
@@ -201,6 +239,7 @@ def fit(
     its stored weights are loaded into ``model`` and its stored result is returned.
     """
     if stage_done(run_dir, stage):
+        verify_weights(Path(run_dir), stage)
         result = read_result(run_dir, stage)
         load_weights(model, result.weights_path)
         return result
@@ -648,6 +687,7 @@ def _finish(self: _StageRun) -> TrainResult:
         record["trainer"] = self.job.trainer.model_dump(mode="json")
         record["seed"] = self.job.seed
         record["world_size"] = self.ctx.world_size
+        record["sha256"] = checkpoint.file_sha256(result.weights_path)
         checkpoint.write_json(self.folder / DONE, record)
         (self.folder / CHECKPOINT).unlink(missing_ok=True)
     return result
