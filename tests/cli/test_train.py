@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
 from typer.testing import CliRunner
 
 from slhsp.cli import app
@@ -60,3 +61,73 @@ def test_damaged_weights_are_named_and_exactly_those_stages_retrain(
     assert "damaged weights: retraining skills, prior, describer" in result.output
     after = {p.parent.name: p.read_bytes() for p in run.glob("*/model.safetensors")}
     assert after["skills"] == before["skills"] and after["separator"] == before["separator"]
+
+
+def test_stores_are_checked_before_any_training(
+    babyai_stores: tuple[Path, Path], tmp_path: Path
+) -> None:
+    train, _ = babyai_stores
+    junk = tmp_path / "junk.npz"
+    junk.write_bytes(bytes(range(256)) * 8)
+    for valid, message in ((tmp_path / "none.npz", "no such episode store"),
+                           (junk, "not a readable episode store")):  # fmt: skip
+        run = tmp_path / f"run-{valid.stem}"
+        result = CliRunner().invoke(
+            app,
+            [
+                "train",
+                "--config",
+                "tiny",
+                "--out",
+                str(run),
+                f"data.train={train}",
+                f"data.valid.valid={valid}",
+            ],
+        )
+        assert result.exit_code == 2 and message in result.output, result.output
+        assert "allow_pickle" not in result.output and not (run / "separator").exists()
+
+
+def test_a_run_folder_records_absolute_store_paths(
+    babyai_stores: tuple[Path, Path], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import shutil
+
+    import yaml
+
+    train, valid = babyai_stores
+    shutil.copy(train, tmp_path / "train.npz")
+    shutil.copy(valid, tmp_path / "valid.npz")
+    monkeypatch.chdir(tmp_path)
+    command = [
+        "train",
+        "--config",
+        "tiny",
+        "--out",
+        "run",
+        "data.train=train.npz",
+        "data.valid.valid=valid.npz",
+        "--stage",
+        "separator",
+        "trainer.num_threads=1",
+    ]
+    assert CliRunner().invoke(app, command).exit_code == 0
+    data = yaml.safe_load((tmp_path / "run" / "config.yaml").read_text())["data"]
+    assert data["train"] == str(tmp_path / "train.npz")
+    assert data["valid"] == {"valid": str(tmp_path / "valid.npz")}
+    monkeypatch.chdir(tmp_path.parent)  # elsewhere: the run still finds its stores
+    result = CliRunner().invoke(
+        app,
+        [
+            "evaluate",
+            "--run",
+            str(tmp_path / "run"),
+            "--split",
+            "valid",
+            "--offline",
+            "--instructions",
+            "plan",
+        ],
+    )
+    assert "not found" not in result.output  # it got past the stores, to the missing stage
+    assert "needs the trained 'skills' network" in result.output

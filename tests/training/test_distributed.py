@@ -98,5 +98,5 @@ def test_without_torchrun_the_helpers_are_single_process(monkeypatch):
 
 @pytest.mark.skipif(torch.cuda.is_available(), reason="needs a machine without CUDA")
 def test_cuda_device_without_cuda_is_a_clear_error():
-    with pytest.raises(RuntimeError, match=r"trainer\.device='cuda' but CUDA is not available"):
+    with pytest.raises(ValueError, match=r"trainer\.device='cuda' but CUDA is not available"):
         distributed.setup("cuda")

@@ -9,6 +9,7 @@ from pathlib import Path
 import typer
 
 from slhsp.cli.errors import fail, user_errors
+from slhsp.cli.options import writable_output
 
 
 def register(app: typer.Typer) -> None:
@@ -49,14 +50,14 @@ def train(
     def log(line: str) -> None:
         typer.echo(line, err=True)
 
+    from slhsp.training.checkpoint import CheckpointError
     from slhsp.training.distributed import launched_world_size
     from slhsp.training.lock import RunBusy, run_lock
 
-    from slhsp.training.checkpoint import CheckpointError
-
     errors = (ConfigError, RunError, EpisodeStoreError, CheckpointError, FileNotFoundError)
-    with user_errors(*errors, ValueError):
+    with user_errors(*errors, ValueError, OSError):
         resolved = load_config(config, overrides or [])
+        writable_output(out / "config.yaml")
         wanted = None if "all" in stage else stage
         # torchrun's ranks share the folder; one `slhsp train` (or sweep) at a time otherwise
         lock = run_lock(out) if launched_world_size() == 1 else contextlib.nullcontext()

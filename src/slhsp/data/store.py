@@ -212,9 +212,12 @@ def _open(
     except EpisodeStoreError:
         raise
     except (zipfile.BadZipFile, EOFError, OSError, ValueError) as error:
+        # (numpy's own message about pickled data would advise loading it unsafely)
+        why = "" if "pickle" in str(error) else f": {error}"
         raise EpisodeStoreError(
-            f"{path}: not a readable episode store (truncated or not an slhsp file): {error}"
-        ) from error
+            f"{path}: not a readable episode store (truncated, or not written by slhsp){why}; "
+            "build it again with `slhsp data`"
+        ) from None
     if arrays:
         _check_sizes(path, header, loaded)
     return header, loaded  # type: ignore[return-value]

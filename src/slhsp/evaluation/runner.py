@@ -47,7 +47,8 @@ from slhsp.evaluation.offline import OfflineResult, evaluate_offline
 from slhsp.evaluation.parallel import EpisodeSource, OnlineJob, Outcome, RunPolicy, run_online
 from slhsp.evaluation.supervision import Oracles
 from slhsp.methods import Method, find_method
-from slhsp.training.run import stage_finished
+from slhsp.training.examples import check_observations
+from slhsp.training.run import SPACES, Spaces, stage_finished
 
 Log = Callable[[str], None]
 
@@ -204,6 +205,7 @@ def evaluate_run(
     episodes = load_episodes(store)[: options.limit]
     if not episodes:
         raise EvaluationError(f"{store}: no episodes to evaluate")
+    _check_store(run_dir, config, store, episodes)
     report: dict[str, Any] = {
         "run": str(run_dir),
         "method": config.method,
@@ -245,6 +247,20 @@ def evaluate_run(
     report_files.write_json(json_path, report)
     report_files.write_text(out / f"{name}.md", report_files.markdown(report))
     return report
+
+
+def _check_store(run_dir: Path, config: Config, store: Path, episodes: list[Episode]) -> None:
+    """EvaluationError when the store's episodes are not of the run's environment and spaces."""
+    other = next((e.env for e in episodes if e.env != config.data.env), None)
+    if other is not None:
+        raise EvaluationError(
+            f"{store}: holds {other} episodes; {run_dir} was trained on {config.data.env}"
+        )
+    spaces = Spaces.from_json(json.loads((run_dir / SPACES).read_text()))
+    try:
+        check_observations(episodes, spaces.observation, str(store))
+    except ValueError as error:
+        raise EvaluationError(f"{error} ({run_dir} was trained on those)") from None
 
 
 def _result_name(run_dir: Path, config: Config, store: Path, options: EvaluationOptions) -> str:

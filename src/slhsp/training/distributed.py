@@ -45,7 +45,9 @@ def setup(device: str) -> Distributed:
     world_size = launched_world_size()
     wants_cuda = torch.device(device).type == "cuda"
     if wants_cuda and not torch.cuda.is_available():
-        raise RuntimeError(f"trainer.device={device!r} but CUDA is not available")
+        raise ValueError(
+            f"trainer.device={device!r} but CUDA is not available here: use trainer.device=cpu"
+        )
     if world_size <= 1:
         return Distributed(0, 1, torch.device(device), owns_group=False)
     local_rank = int(os.environ.get("LOCAL_RANK", "0"))

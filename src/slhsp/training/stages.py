@@ -168,7 +168,11 @@ class Run:
             limit = self.config.data.max_valid_episodes
             self._valid = {}
             for name, source in self.valid_sources.items():
-                episodes = load_episodes(source) if isinstance(source, str | Path) else source
+                if isinstance(source, str | Path):
+                    episodes = load_episodes(source)
+                    check_env(episodes, self.config.data.env, f"data.valid.{name}")
+                else:
+                    episodes = source
                 episodes = [e for e in episodes if e.is_annotated][:limit]
                 check_observations(episodes, self.spaces.observation, f"data.valid.{name}")
                 self._valid[name] = episodes
@@ -189,6 +193,7 @@ def prepare_run(
     own spaces (tests and benchmarks pass episodes directly).
     """
     folder = Path(folder)
+    config = with_absolute_paths(config)  # the run folder works from any working directory
     ctx = distributed.setup(config.trainer.device)
     if ctx.is_main:
         folder.mkdir(parents=True, exist_ok=True)
@@ -202,6 +207,7 @@ def prepare_run(
             raise RunError("data.train is empty: give the train episode store (data.train=PATH)")
         log(f"loading {config.data.train}")
         train = load_episodes(config.data.train)
+        check_env(train, config.data.env, "data.train")
     train = list(train)[: config.data.max_episodes]
     if not train:
         raise RunError("no train episodes")
@@ -227,14 +233,34 @@ def prepare_run(
     distributed.barrier(ctx)
     tokenizer = load_tokenizer(folder / TOKENIZER)
     sources = valid if valid is not None else dict(config.data.valid)
-    return Run(config, folder, spaces, train, split, tokenizer, ctx, sources, log)
+    run = Run(config, folder, spaces, train, split, tokenizer, ctx, sources, log)
+    run.valid()  # a missing, corrupt or foreign valid store fails now, before any training
+    return run
+
+
+def with_absolute_paths(config: Config) -> Config:
+    """``config`` with its episode stores as absolute paths (relative ones: from here)."""
+    data = config.data
+    absolute = {
+        "train": str(Path(data.train).resolve()) if data.train else data.train,
+        "valid": {name: str(Path(path).resolve()) for name, path in data.valid.items()},
+    }
+    return config.model_copy(update={"data": data.model_copy(update=absolute)})
+
+
+def check_env(episodes: Sequence[Episode], env: str, source: str) -> None:
+    """ValueError when a store holds another environment's episodes than the run's."""
+    other = next((e.env for e in episodes if e.env != env), None)
+    if other is not None:
+        raise ValueError(f"{source}: the store holds {other} episodes, the run is for {env} "
+                         "(data.env)")  # fmt: skip
 
 
 def _check_config(config: Config, folder: Path) -> None:
     path = folder / CONFIG
     if not path.is_file():
         return
-    stored = _flatten(read_run_config(path).model_dump(mode="json"))
+    stored = _flatten(with_absolute_paths(read_run_config(path)).model_dump(mode="json"))
     wanted = _flatten(config.model_dump(mode="json"))
     changed = [
         f"{key}: {stored.get(key)!r} -> {value!r}"

@@ -35,10 +35,12 @@ class Skipped:
 def split_refs(root: Path, split: str, limit: int | None = None) -> list[TrialRef]:
     """The trials of ``split`` (the first ``limit`` in sorted order)."""
     if split not in PLAN_SPLITS:
-        raise AlfredDataError(
-            f"split {split!r} has no expert plans (test trials hold only scene and annotations); "
-            f"choose one of {', '.join(PLAN_SPLITS)}"
+        why = (
+            "has no expert plans (test trials hold only scene and annotations)"
+            if split.startswith("test")
+            else "is not an ALFRED split"
         )
+        raise AlfredDataError(f"split {split!r} {why}; choose one of {', '.join(PLAN_SPLITS)}")
     refs = list_trials(root, split)
     return refs[:limit] if limit is not None else refs
 

@@ -82,7 +82,11 @@ def list_trials(root: Path, split: str) -> list[TrialRef]:
     check_split(split)
     base = root / JSON_DIR / split
     if not base.is_dir():
-        raise AlfredDataError(f"{base}: split folder not found")
+        raise AlfredDataError(
+            f"{base}: split folder not found (symbolic ALFRED rebuilds each scene from the "
+            f"expert trials of its floor plan in {', '.join(PLAN_SPLITS)}: a data root needs all "
+            "of them, whichever split is used)"
+        )
     refs = []
     for first in sorted(base.iterdir()):
         if not first.is_dir():
