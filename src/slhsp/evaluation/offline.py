@@ -12,6 +12,8 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
+from tqdm.auto import tqdm
+
 from slhsp.agent.instructions import INSTRUCTION_SOURCES, SKILL_SOURCES, check_source
 from slhsp.agent.policy import Policy, TeacherForced
 from slhsp.data.episode import Episode
@@ -41,10 +43,12 @@ def evaluate_offline(
     episodes: Sequence[Episode],
     sources: Sequence[str] = INSTRUCTION_SOURCES,
     log: Callable[[str], None] | None = None,
+    progress: bool = False,
 ) -> list[OfflineResult]:
-    """``v_exact`` of ``predict`` on ``episodes`` for each instruction source."""
+    """``v_exact`` of ``predict`` on ``episodes`` for each instruction source (``progress``: a
+    bar over the sources)."""
     results = []
-    for source in sources:
+    for source in tqdm(sources, desc="offline v_exact", unit="source", disable=not progress):
         check_source(source, INSTRUCTION_SOURCES + SKILL_SOURCES)
         started = time.perf_counter()
         matches = action_matches(episodes, predict(episodes, source))

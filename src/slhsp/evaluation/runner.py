@@ -379,7 +379,7 @@ def _offline(
 ) -> tuple[dict[str, Any], list[dict[str, Any]]]:
     started = time.perf_counter()
     predict = find_method(config.method).offline_predictor(run_dir, options.sources)
-    results = evaluate_offline(predict, episodes, options.sources, say)
+    results = evaluate_offline(predict, episodes, options.sources, say, options.progress)
     section = {
         "sources": {r.source: r.metrics for r in results},
         "seconds_by_source": {r.source: round(r.seconds, 2) for r in results},
