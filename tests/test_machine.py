@@ -1,0 +1,23 @@
+"""Threads chosen for the machine: the cores other processes leave free."""
+
+from __future__ import annotations
+
+import pytest
+
+from slhsp import machine
+
+
+@pytest.mark.parametrize(
+    ("cores", "busy", "processes", "threads"),
+    [(2, 0.0, 1, 2), (2, 1.0, 1, 1), (2, 3.0, 1, 1), (16, 0.2, 4, 4), (16, 8.0, 2, 4)],
+)
+def test_threads_share_the_free_cores(
+    monkeypatch: pytest.MonkeyPatch, cores: int, busy: float, processes: int, threads: int
+) -> None:
+    monkeypatch.setattr(machine, "cores", lambda: cores)
+    monkeypatch.setattr(machine, "busy_cores", lambda window=0.25: busy)
+    assert machine.torch_threads(processes) == threads
+
+
+def test_the_busy_cores_of_this_machine_are_a_share_of_its_cores() -> None:
+    assert 0.0 <= machine.busy_cores(0.05) <= machine.cores() + 1.0
