@@ -52,6 +52,7 @@ from slhsp.data.episode import Episode
 from slhsp.data.sparse import SparseSplit, sparse_split
 from slhsp.data.store import load_episodes
 from slhsp.data.text import encode_texts, load_tokenizer, save_tokenizer, train_tokenizer
+from slhsp.machine import torch_threads
 from slhsp.methods import find_method
 from slhsp.models.describer import Describer
 from slhsp.models.separator import Separator, inverse_frequency_weights
@@ -194,6 +195,8 @@ def prepare_run(
     """
     folder = Path(folder)
     config = with_absolute_paths(config)  # the run folder works from any working directory
+    if config.trainer.num_threads == 0:  # once per process: the cores other work leaves free
+        torch.set_num_threads(torch_threads(distributed.launched_world_size()))
     ctx = distributed.setup(config.trainer.device)
     if ctx.is_main:
         folder.mkdir(parents=True, exist_ok=True)

@@ -61,7 +61,6 @@ from tqdm.auto import tqdm
 
 from slhsp.config import StageConfig, TrainerConfig
 from slhsp.data.batching import epoch_batches, shard_batch
-from slhsp.machine import torch_threads
 from slhsp.models.loss import LossOutput, Number
 from slhsp.training import checkpoint, distributed
 from slhsp.training.checkpoint import CheckpointError
@@ -404,9 +403,8 @@ class _StageRun:
             raise ValueError(
                 f"stage {job.stage!r}: {len(job.lengths)} lengths for {len(job.dataset)} examples"
             )
-        threads = job.trainer.num_threads or torch_threads()
-        if threads != torch.get_num_threads():
-            torch.set_num_threads(threads)
+        if job.trainer.num_threads > 0:
+            torch.set_num_threads(job.trainer.num_threads)
         seed_everything(job.seed, self.device)
         self.model.to(self.device)
         self.model.train()
