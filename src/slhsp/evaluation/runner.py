@@ -48,7 +48,7 @@ from slhsp.evaluation.parallel import EpisodeSource, OnlineJob, Outcome, RunPoli
 from slhsp.evaluation.supervision import Oracles
 from slhsp.methods import Method, find_method
 from slhsp.training.examples import check_observations
-from slhsp.training.run import SPACES, Spaces, stage_finished
+from slhsp.training.run import SPACES, Spaces, environment_spaces, stage_finished
 
 Log = Callable[[str], None]
 
@@ -256,7 +256,12 @@ def _check_store(run_dir: Path, config: Config, store: Path, episodes: list[Epis
         raise EvaluationError(
             f"{store}: holds {other} episodes; {run_dir} was trained on {config.data.env}"
         )
-    spaces = Spaces.from_json(json.loads((run_dir / SPACES).read_text()))
+    recorded = run_dir / SPACES  # the run's own record, else what its environment declares
+    spaces = (
+        Spaces.from_json(json.loads(recorded.read_text()))
+        if recorded.is_file()
+        else environment_spaces(config.data.env)
+    )
     try:
         check_observations(episodes, spaces.observation, str(store))
     except ValueError as error:

@@ -751,8 +751,14 @@ def _truncate_log(path: Path, last_step: int) -> list[str] | None:
     """Drop log rows after ``last_step`` (written after the checkpoint we resume from)."""
     if not path.is_file():
         return None
-    with path.open(newline="") as handle:
-        rows = list(csv.reader(handle))
+    try:
+        with path.open(newline="", encoding="utf-8") as handle:
+            rows = list(csv.reader(handle))
+    except (UnicodeDecodeError, csv.Error) as error:
+        kept_as = path.with_name(f"{path.name}.unreadable")
+        path.replace(kept_as)
+        LOGGER.warning("%s: unreadable (%s); kept as %s, a new log starts", path, error, kept_as)
+        return None
     if not rows:
         return None
     header, kept = rows[0], [rows[0]]
