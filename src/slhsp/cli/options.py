@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Any
 
@@ -34,17 +33,12 @@ def resolve_workers(workers: int) -> int:
 def writable_output(path: Path) -> Path:
     """``path`` if a file can be written there (its folder is created), else an OSError naming
     it: checked before the work that produces it."""
-    folder = path.parent
+    from slhsp.training.checkpoint import check_writable
+
     if path.is_dir():
         raise OSError(f"{path}: is a folder; name a file to write")
-    above = next((p for p in (folder, *folder.parents) if p.exists()), None)
-    if above is not None and not above.is_dir():
-        raise OSError(f"{path}: cannot be written: {above} is a file, not a folder")
     try:
-        folder.mkdir(parents=True, exist_ok=True)
-        probe = folder / f".write-check-{os.getpid()}"
-        probe.write_text("")
-        probe.unlink()
+        check_writable(path.parent)
     except OSError as error:
-        raise OSError(f"{path}: cannot be written ({error.strerror or error})") from None
+        raise OSError(f"{path}: cannot be written: {error}") from None
     return path

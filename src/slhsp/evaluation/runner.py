@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
@@ -47,6 +46,7 @@ from slhsp.evaluation.offline import OfflineResult, evaluate_offline
 from slhsp.evaluation.parallel import EpisodeSource, OnlineJob, Outcome, RunPolicy, run_online
 from slhsp.evaluation.supervision import Oracles
 from slhsp.methods import Method, find_method
+from slhsp.training.checkpoint import check_writable
 from slhsp.training.examples import check_observations
 from slhsp.training.run import SPACES, Spaces, environment_spaces, stage_finished
 
@@ -198,7 +198,7 @@ def evaluate_run(
         environment.check()
     out = run_dir / "eval"
     name = _result_name(run_dir, config, store, options)
-    check_writable(out)
+    check_results_writable(out)
     json_path, jsonl_path = out / f"{name}.json", out / f"{name}.jsonl"
     previous = _read_previous(json_path)
     rows = report_files.read_jsonl(jsonl_path)
@@ -283,17 +283,14 @@ def _result_name(run_dir: Path, config: Config, store: Path, options: Evaluation
     return report_files.result_name(options.split, options.nav, options.oracles, tag)
 
 
-def check_writable(folder: Path) -> None:
+def check_results_writable(folder: Path) -> None:
     """EvaluationError unless files can be written into ``folder`` (checked before any work)."""
     try:
-        folder.mkdir(parents=True, exist_ok=True)
-        probe = folder / f".write-check-{os.getpid()}"
-        probe.write_text("")
-        probe.unlink()
+        check_writable(folder)
     except OSError as error:
         raise EvaluationError(
-            f"{folder}: cannot write the results there ({error.strerror or error}); "
-            "make it writable or evaluate a copy of the run folder"
+            f"{folder}: cannot write the results there ({error}); make it writable or "
+            "evaluate a copy of the run folder"
         ) from None
 
 

@@ -88,6 +88,21 @@ def save_weights(model: torch.nn.Module, path: str | Path) -> None:
     atomic_write(path, lambda temporary: save_model(model, str(temporary)))
 
 
+def check_writable(folder: str | Path) -> None:
+    """OSError (its reason first) unless files can be written into ``folder`` (created)."""
+    folder = Path(folder)
+    above = next((p for p in (folder, *folder.parents) if p.exists()), None)
+    if above is not None and not above.is_dir():
+        raise OSError(f"{above} is a file, not a folder")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        probe = folder / f".write-check-{os.getpid()}"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as error:
+        raise OSError(str(error.strerror or error)) from None
+
+
 def file_sha256(path: str | Path) -> str:
     """The SHA-256 of a file's bytes (hex)."""
     digest = hashlib.sha256()
