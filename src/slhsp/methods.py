@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from slhsp.config import Config, read_run_config
+from slhsp.log import info as log_info
 from slhsp.registry import find_method as _find
 
 PARTS = ("offline", "tasks", "subtasks", "tsne")
@@ -90,7 +91,7 @@ def train_method(
     """Train ``config.method`` (all stages, or ``stages``) into ``run_dir``; its metrics.json."""
     method = find_method(config.method)
     wanted = method.stages if stages is None else method.check_stages(stages)
-    return method.train(config, Path(run_dir), wanted, log or _stderr)
+    return method.train(config, Path(run_dir), wanted, log or log_info)
 
 
 def run_method(run_dir: str | Path) -> Method:
@@ -111,8 +112,3 @@ def load_policy(
     only); ``config``: agent settings (``AgentConfig``) in place of the run's."""
     return run_method(run_dir).load_policy(Path(run_dir), device, config, with_planner)
 
-
-def _stderr(message: str) -> None:
-    import sys
-
-    print(message, file=sys.stderr, flush=True)

@@ -30,7 +30,6 @@ optimised by the ``labeler`` section (the presets: the describer's).
 
 from __future__ import annotations
 
-import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import replace
@@ -59,6 +58,7 @@ from slhsp.baselines.teacher_forcing import (
 from slhsp.config import Config
 from slhsp.data.episode import Episode, subtasks_from_ends
 from slhsp.data.text import normalize_text
+from slhsp.log import info as log_info
 from slhsp.training import distributed
 from slhsp.training.examples import map_batches, step_units
 from slhsp.training.run import (
@@ -92,9 +92,6 @@ LABEL_BATCH = 64
 Log = Callable[[str], None]
 
 
-def _stderr(message: str) -> None:
-    print(message, file=sys.stderr, flush=True)
-
 
 def train_baseline(
     config: Config,
@@ -103,7 +100,7 @@ def train_baseline(
     train: Sequence[Episode] | None = None,
     valid: dict[str, str | list[Episode]] | None = None,
     spaces: Spaces | None = None,
-    log: Log = _stderr,
+    log: Log = log_info,
 ) -> dict[str, Any]:
     """Train ``config.method``'s stages (all, or ``stages``) into ``run_dir``; returns
     ``metrics.json``.

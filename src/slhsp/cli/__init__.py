@@ -31,9 +31,18 @@ def _options(
     quiet: bool = typer.Option(False, "--quiet", help="print only warnings and errors"),
 ) -> None:
     """Self-supervised skill learning for semi-supervised long-horizon instruction following."""
-    logging.basicConfig(
-        level=logging.WARNING if quiet else logging.INFO, format="%(message)s", stream=sys.stderr
-    )
+    logger = logging.getLogger("slhsp")  # the library's messages, not other packages'
+    logger.setLevel(logging.WARNING if quiet else logging.INFO)
+    if not any(isinstance(h, _Stderr) for h in logger.handlers):
+        logger.addHandler(_Stderr())
+
+
+class _Stderr(logging.Handler):
+    """Writes each message to the ``sys.stderr`` of the moment (a test runner swaps it)."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        """One line on stderr."""
+        print(record.getMessage(), file=sys.stderr, flush=True)
 
 
 def main() -> None:

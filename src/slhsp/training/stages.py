@@ -35,7 +35,6 @@ from __future__ import annotations
 
 import math
 import resource
-import sys
 import time
 import zlib
 from collections.abc import Callable, Sequence
@@ -52,6 +51,7 @@ from slhsp.data.episode import Episode
 from slhsp.data.sparse import SparseSplit, sparse_split
 from slhsp.data.store import load_episodes
 from slhsp.data.text import encode_texts, load_tokenizer, save_tokenizer, train_tokenizer
+from slhsp.log import info as log_info
 from slhsp.machine import torch_threads
 from slhsp.methods import find_method
 from slhsp.models.describer import Describer
@@ -125,9 +125,6 @@ _FREE_KEYS = ("trainer.", "agent.", "data.valid", "data.max_valid_episodes")
 Log = Callable[[str], None]
 
 
-def _stderr(message: str) -> None:
-    print(message, file=sys.stderr, flush=True)
-
 
 @dataclass
 class Run:
@@ -141,7 +138,7 @@ class Run:
     tokenizer: PreTrainedTokenizerBase
     ctx: distributed.Distributed
     valid_sources: dict[str, str | list[Episode]]
-    log: Log = _stderr
+    log: Log = log_info
     _valid: dict[str, list[Episode]] | None = None
     _text_ids: dict[str, tuple[int, ...]] = field(default_factory=dict)
 
@@ -186,7 +183,7 @@ def prepare_run(
     train: Sequence[Episode] | None = None,
     valid: dict[str, str | list[Episode]] | None = None,
     spaces: Spaces | None = None,
-    log: Log = _stderr,
+    log: Log = log_info,
 ) -> Run:
     """Load data, write (or check) config, spaces, split and tokenizer of a run folder.
 
@@ -302,7 +299,7 @@ def run_stages(
     train: Sequence[Episode] | None = None,
     valid: dict[str, str | list[Episode]] | None = None,
     spaces: Spaces | None = None,
-    log: Log = _stderr,
+    log: Log = log_info,
 ) -> dict[str, Any]:
     """Prepare the run and run ``stages`` in pipeline order; returns ``metrics.json``."""
     unknown = [s for s in stages if s not in STAGES]

@@ -1,0 +1,13 @@
+"""The library's messages go through :mod:`logging` (logger ``slhsp``): silenced, redirected or
+formatted by the application; ``slhsp`` (the command) shows them on stderr."""
+
+from __future__ import annotations
+
+import logging
+
+LOGGER = logging.getLogger("slhsp")
+
+
+def info(message: str) -> None:
+    """Progress and summaries (the default ``log`` of the library's long-running functions)."""
+    LOGGER.info(message)
