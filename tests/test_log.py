@@ -10,8 +10,12 @@ from slhsp import log
 
 
 def test_library_messages_go_to_the_slhsp_logger(
-    caplog: pytest.LogCaptureFixture, capsys: pytest.CaptureFixture[str]
+    caplog: pytest.LogCaptureFixture,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
 ) -> None:
+    monkeypatch.setattr(log.LOGGER, "handlers", [])  # as in a library user's process (the
+    # command's own handler, attached by earlier CLI calls in this test session, taken off)
     with caplog.at_level(logging.INFO, logger="slhsp"):
         log.info("stages separator done in 1 s")
     assert [r.getMessage() for r in caplog.records] == ["stages separator done in 1 s"]
