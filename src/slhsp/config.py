@@ -143,7 +143,7 @@ class TrainerConfig(_Section):
 
     device: str = Field("cpu", description="torch device (cpu, cuda)")
     # 0: the cores other processes leave free when the run starts (slhsp.machine.torch_threads),
-    # shared by the torchrun ranks of this machine, at least 1
+    # shared by the torchrun ranks of this machine, at least 1; or OMP_NUM_THREADS when set
     num_threads: int = Field(0, ge=0, description="torch CPU threads (0: one per free core)")
     checkpoint_every: int = Field(200, ge=1, description="optimisation steps between checkpoints")
     log_every: int = Field(20, ge=1, description="optimisation steps between log lines")

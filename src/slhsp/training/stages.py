@@ -34,6 +34,7 @@ the run files and computes validation metrics, the others wait for it.
 from __future__ import annotations
 
 import math
+import os
 import resource
 import time
 import zlib
@@ -192,7 +193,8 @@ def prepare_run(
     """
     folder = Path(folder)
     config = with_absolute_paths(config)  # the run folder works from any working directory
-    if config.trainer.num_threads == 0:  # once per process: the cores other work leaves free
+    if config.trainer.num_threads == 0 and not os.environ.get("OMP_NUM_THREADS"):
+        # once per process: the cores other work leaves free (OMP_NUM_THREADS: the user's say)
         torch.set_num_threads(torch_threads(distributed.launched_world_size()))
     ctx = distributed.setup(config.trainer.device)
     if ctx.is_main:
