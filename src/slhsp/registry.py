@@ -9,7 +9,9 @@ only when asked for. A package outside ``slhsp`` adds its own under the entry-po
 
 from __future__ import annotations
 
+import functools
 import importlib
+import sys
 from importlib.metadata import entry_points
 from typing import Any
 
@@ -30,9 +32,18 @@ BUILTIN_ENVS = {
 def _targets(group: str, builtin: dict[str, str]) -> dict[str, str]:
     """name -> "module:attribute", the built-in ones first (a plugin cannot replace them)."""
     found = dict(builtin)
-    for entry in entry_points(group=group):
-        found.setdefault(entry.name, entry.value)
+    for name, value in _declared(group, tuple(sys.path)):
+        found.setdefault(name, value)
     return found
+
+
+@functools.lru_cache(maxsize=8)
+def _declared(group: str, path: tuple[str, ...]) -> tuple[tuple[str, str], ...]:
+    """The (name, "module:attribute") entry points of ``group`` installed on ``path``: the scan
+    of every installed distribution costs tens of milliseconds, so it is done once per search
+    path (a plugin put on ``sys.path`` later is a new path, and is found)."""
+    del path  # the cache key: entry_points() reads sys.path itself
+    return tuple((entry.name, entry.value) for entry in entry_points(group=group))
 
 
 def _load(kind: str, group: str, builtin: dict[str, str], name: str) -> Any:
