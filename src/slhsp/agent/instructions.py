@@ -18,10 +18,9 @@ from collections.abc import Sequence
 
 from slhsp.agent.policy import Predictions
 from slhsp.data.episode import NO_ARGUMENT, Episode
+from slhsp.methods import INSTRUCTION_SOURCES
 from slhsp.models.describer import Describer
 
-INSTRUCTION_SOURCES = ("plan", "human", "describer")
-"""What conditions each ground-truth subtask under teacher forcing."""
 SKILL_SOURCES = ("posterior", "zero")
 """SLHSP's diagnostic skill sources (no instruction read; see the module docstring)."""
 

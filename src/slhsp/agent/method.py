@@ -6,9 +6,9 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from slhsp.agent.instructions import INSTRUCTION_SOURCES, SKILL_SOURCES
+from slhsp.agent.instructions import SKILL_SOURCES
 from slhsp.config import Config
-from slhsp.methods import Log, Method
+from slhsp.methods import INSTRUCTION_SOURCES, Log, Method
 
 STAGES = ("separator", "segment", "skills", "prior", "describer")
 LOW_LEVEL = ("separator", "segment", "skills", "prior")

@@ -6,7 +6,6 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from slhsp.agent.instructions import INSTRUCTION_SOURCES
 from slhsp.config import Config
 from slhsp.methods import Log, Method
 
@@ -63,7 +62,6 @@ def _record(
             "subtasks": reads,
             "tasks": reads + (("describer",) if "describer" in stages else ()),
         },
-        sources=INSTRUCTION_SOURCES,
         output_files={"segment": "segments.json", LABELS: "pseudo_labels.json"}
         if name == "pseudo_label"
         else {},

@@ -22,10 +22,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from slhsp.methods import find_method, method_stages
+from slhsp.methods import PARTS, find_method, method_stages
 from slhsp.registry import find_env, method_names
-
-PARTS = ("offline", "tasks", "subtasks", "tsne")
 
 
 def display_name(method: str) -> str:
