@@ -31,9 +31,10 @@ from slhsp.agent.policy import Predictions, TeacherForced
 from slhsp.agent.separator import SeparatorTerminator
 from slhsp.agent.texts import TextIds
 from slhsp.baselines.examples import stop_action
+from slhsp.baselines.methods import STAGES
 from slhsp.baselines.network import TextConditionedPolicy, build_policy
 from slhsp.baselines.teacher_forcing import teacher_forced_predictions
-from slhsp.config import AgentConfig
+from slhsp.config import AgentConfig, read_run_config
 from slhsp.data.episode import NO_ARGUMENT, Episode
 from slhsp.envs.base import ActionSpace
 from slhsp.models.describer import Describer
@@ -197,10 +198,10 @@ def load_policy_network(run_dir: Path, models: RunModels, needed_by: str) -> Tex
 def policy_predictor(run_dir: str | Path, sources: Sequence[str]) -> TeacherForced:
     """A baseline's teacher-forced predictor from its policy alone (and its describer when
     ``sources`` has "describer"), on the CPU."""
-    models = load_models(run_dir, "cpu", ())
-    flat = models.config.method == "seq2seq"
-    if "describer" in sources and not flat:
-        models = load_models(run_dir, "cpu", ("describer",))
+    flat = read_run_config(Path(run_dir) / "config.yaml").method == "seq2seq"
+    models = load_models(
+        run_dir, "cpu", ("describer",) if "describer" in sources and not flat else ()
+    )
     policy = load_policy_network(Path(run_dir), models, "offline v_exact")
     texts = TextIds(models.tokenizer, models.config.model.max_text_tokens, torch.device("cpu"))
     controller = TextController(policy, texts, flat, models.spaces.action, models.describer)
@@ -216,8 +217,8 @@ def load_baseline(
 ) -> LockstepAgent:
     """The agent of a trained baseline run (``with_planner=False``: no describer: low level)."""
     flat = method == "seq2seq"
-    if method not in ("seq2seq", "seq2seq2seq", "pseudo_label"):
-        raise ValueError(f"unknown baseline {method!r}")
+    if method not in STAGES:
+        raise ValueError(f"unknown baseline {method!r}; baselines: {', '.join(STAGES)}")
     if flat:
         stages: tuple[str, ...] = ()
     else:
