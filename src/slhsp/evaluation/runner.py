@@ -47,7 +47,7 @@ from slhsp.evaluation.parallel import EpisodeSource, OnlineJob, Outcome, RunPoli
 from slhsp.evaluation.supervision import Oracles
 from slhsp.methods import Method, find_method
 from slhsp.training.checkpoint import check_writable
-from slhsp.training.examples import check_observations
+from slhsp.training.examples import check_env, check_observations
 from slhsp.training.run import SPACES, Spaces, environment_spaces, stage_finished
 
 Log = Callable[[str], None]
@@ -251,11 +251,10 @@ def evaluate_run(
 
 def _check_store(run_dir: Path, config: Config, store: Path, episodes: list[Episode]) -> None:
     """EvaluationError when the store's episodes are not of the run's environment and spaces."""
-    other = next((e.env for e in episodes if e.env != config.data.env), None)
-    if other is not None:
-        raise EvaluationError(
-            f"{store}: holds {other} episodes; {run_dir} was trained on {config.data.env}"
-        )
+    try:
+        check_env(episodes, config.data.env, str(store))
+    except ValueError as error:
+        raise EvaluationError(f"{error}, the run being {run_dir}") from None
     recorded = run_dir / SPACES  # the run's own record, else what its environment declares
     spaces = (
         Spaces.from_json(json.loads(recorded.read_text()))

@@ -81,6 +81,14 @@ class DescriberExample:
         return len(self.inputs) + len(self.target)
 
 
+def check_env(episodes: Sequence[Episode], env: str, source: str) -> None:
+    """ValueError when a store holds another environment's episodes than the run's."""
+    other = next((e.env for e in episodes if e.env != env), None)
+    if other is not None:
+        raise ValueError(f"{source}: the store holds {other} episodes, the run is for {env} "
+                         "(data.env)")  # fmt: skip
+
+
 def check_observations(episodes: Sequence[Episode], spec: ObservationSpec, source: str) -> None:
     """Raise ValueError naming the episode whose observations do not fit ``spec``."""
     for episode in episodes:

@@ -63,6 +63,7 @@ from slhsp.training.examples import (
     PriorExample,
     SeparatorExample,
     SkillExample,
+    check_env,
     check_observations,
     collate_prior,
     collate_separator,
@@ -248,14 +249,6 @@ def with_absolute_paths(config: Config) -> Config:
         "valid": {name: str(Path(path).resolve()) for name, path in data.valid.items()},
     }
     return config.model_copy(update={"data": data.model_copy(update=absolute)})
-
-
-def check_env(episodes: Sequence[Episode], env: str, source: str) -> None:
-    """ValueError when a store holds another environment's episodes than the run's."""
-    other = next((e.env for e in episodes if e.env != env), None)
-    if other is not None:
-        raise ValueError(f"{source}: the store holds {other} episodes, the run is for {env} "
-                         "(data.env)")  # fmt: skip
 
 
 def _check_config(config: Config, folder: Path) -> None:
