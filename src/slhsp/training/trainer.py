@@ -238,8 +238,7 @@ def fit(
     when some trainable parameters get no gradient in a step). A finished stage is not retrained:
     its stored weights are loaded into ``model`` and its stored result is returned.
     """
-    if stage_done(run_dir, stage):
-        verify_weights(Path(run_dir), stage)
+    if stage_done(run_dir, stage):  # (prepare_run checked its hash: training.run.repair_damaged)
         result = read_result(run_dir, stage)
         load_weights(model, result.weights_path)
         return result
