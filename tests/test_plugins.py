@@ -102,7 +102,7 @@ class FrequencyController:
         """Reads nothing."""
 
     def condition(self, rows: ControllerRows, which: torch.Tensor, goals: list[str],
-                  instructions: list[str]) -> None:  # fmt: skip
+                  instructions: list[str], observations: torch.Tensor) -> None:  # fmt: skip
         """Reads no text."""
 
     def step(

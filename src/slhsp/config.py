@@ -122,6 +122,16 @@ class SkillsConfig(StageConfig):
     )
 
 
+class PriorConfig(StageConfig):
+    """Skill prior p(z | g) (Algorithm 2)."""
+
+    # not in the paper (False = the paper): p(z | g, o_m), the prior also reads the observation
+    # at the subtask's start, so that a skill can depend on where the agent stands
+    observation: bool = Field(
+        False, description="the prior also reads the observation at the subtask's start"
+    )
+
+
 class PolicyConfig(StageConfig):
     """The baselines' text-conditioned policy (sized by ``model``, like the skill decoder)."""
 
@@ -186,7 +196,7 @@ class Config(_Section):
     model: ModelConfig = Field(default_factory=ModelConfig)
     separator: SeparatorConfig = Field(default_factory=SeparatorConfig)
     skills: SkillsConfig = Field(default_factory=SkillsConfig)
-    prior: StageConfig = Field(default_factory=StageConfig)
+    prior: PriorConfig = Field(default_factory=PriorConfig)
     describer: DescriberConfig = Field(default_factory=DescriberConfig)
     policy: PolicyConfig = Field(default_factory=PolicyConfig)
     labeler: DescriberConfig = Field(default_factory=DescriberConfig)

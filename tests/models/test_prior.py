@@ -1,11 +1,13 @@
-"""The skill prior: a Gaussian from the instruction alone, trained by KL(q || p)."""
+"""The skill prior: a Gaussian from the instruction (and, beyond the paper, the observation at
+the subtask's start), trained by KL(q || p)."""
 
 from __future__ import annotations
 
+import pytest
 import torch
 
 from slhsp.models.prior import SkillPrior
-from tests.models.helpers import CONFIG, VOCAB, step_batch
+from tests.models.helpers import CONFIG, SPEC, VOCAB, step_batch
 
 
 def test_prior_depends_on_the_instruction_and_ignores_padding() -> None:
@@ -39,3 +41,41 @@ def test_kl_loss_is_zero_at_the_target_and_trains_towards_it() -> None:
         out.total.backward()
         optimizer.step()
     assert out.total.item() < 0.1 * first
+
+
+def test_observation_prior_reads_the_start_observation_and_requires_it() -> None:
+    torch.manual_seed(2)
+    prior = SkillPrior(VOCAB, CONFIG, SPEC).eval()
+    assert prior.reads_observation and not SkillPrior(VOCAB, CONFIG).reads_observation
+    batch = step_batch()
+    text, mask = batch["goal"], batch["goal_mask"]
+    start = batch["observations"][:, 0]
+    base = prior(text, mask, start)
+    assert base.mean.shape == (3, CONFIG.z_dim)
+    moved = prior(text, mask, (start + 1) % 3)
+    assert not torch.allclose(base.mean, moved.mean)
+    # the same observation and text give the same skill in any batch
+    assert torch.allclose(prior(text[:1], mask[:1], start[:1]).mean, base.mean[:1], atol=1e-5)
+    with pytest.raises(ValueError, match="observation"):
+        prior(text, mask)
+
+
+def test_observation_prior_is_trained_by_the_same_kl() -> None:
+    torch.manual_seed(3)
+    prior = SkillPrior(VOCAB, CONFIG, SPEC)
+    batch = step_batch()
+    text, mask = batch["goal"], batch["goal_mask"]
+    # two skills for one text, told apart only by where they start
+    text = text[:1].expand(2, -1)
+    mask = mask[:1].expand(2, -1)
+    start = batch["observations"][:2, 0]
+    mean = torch.stack([torch.ones(CONFIG.z_dim), -torch.ones(CONFIG.z_dim)])
+    std = torch.full((2, CONFIG.z_dim), 0.3)
+    optimizer = torch.optim.AdamW(prior.parameters(), lr=1e-2)
+    for _ in range(150):
+        out = prior.loss(prior(text, mask, start), mean, std)
+        optimizer.zero_grad()
+        out.total.backward()
+        optimizer.step()
+    fitted = prior.eval()(text, mask, start).mean
+    assert float((fitted - mean).abs().max()) < 0.3

@@ -172,6 +172,7 @@ class LockstepAgent:
         with torch.inference_mode():
             obs = observation_tensor(observations, rows, self.observation, self.device)[:, None]
             positions = torch.as_tensor(state.steps[rows], device=self.device)[:, None]
+            self._condition_pending(state, obs[:, 0])
             chosen, chosen_args, forced = self._decide(
                 state, obs, positions, forced_actions, forced_arguments
             )
@@ -285,14 +286,20 @@ class LockstepAgent:
         state.rows = [state.rows[row] for row in keep]
 
     def _condition(self, state: AgentState, episodes: Sequence[int]) -> None:
-        """Condition the controller of these episodes on their current instructions."""
-        where = {i: row for row, i in enumerate(state.rows)}
-        chosen = [i for i in episodes if i in where]
+        """Condition the controller of these episodes on their current instructions at their
+        next step (which brings the observation the instruction starts at)."""
+        state.unconditioned[list(episodes)] = True
+
+    def _condition_pending(self, state: AgentState, observations: Tensor) -> None:
+        """Give the controller the new instructions of the rows that have one, with the
+        current observations [R, *obs] of all rows."""
+        chosen = [row for row, i in enumerate(state.rows) if state.unconditioned[i]]
         if not chosen:
             return
-        with torch.inference_mode():
-            which = torch.as_tensor([where[i] for i in chosen], device=self.device)
-            self.controller.condition(
-                state.controller, which, [state.goals[i] for i in chosen],
-                [state.instructions[i] or "" for i in chosen],
-            )  # fmt: skip
+        episodes = [state.rows[row] for row in chosen]
+        which = torch.as_tensor(chosen, device=self.device)
+        self.controller.condition(
+            state.controller, which, [state.goals[i] for i in episodes],
+            [state.instructions[i] or "" for i in episodes], observations[which],
+        )  # fmt: skip
+        state.unconditioned[episodes] = False

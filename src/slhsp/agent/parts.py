@@ -115,8 +115,9 @@ class Controller(Protocol):
         ...
 
     def condition(self, rows: ControllerRows, which: Tensor, goals: list[str],
-                  instructions: list[str]) -> None:  # fmt: skip
-        """Condition rows ``which`` on their episodes' new instruction."""
+                  instructions: list[str], observations: Tensor) -> None:  # fmt: skip
+        """Condition rows ``which`` on their episodes' new instruction, given the observation
+        [len(which), *obs] at which the instruction starts."""
         ...
 
     def step(

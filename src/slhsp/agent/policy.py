@@ -100,6 +100,8 @@ class AgentState:
     # ---- the lockstep agent's bookkeeping: one row per running episode ----
     rows: list[int] = field(default_factory=list)
     needs_instruction: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
+    # a new instruction is given to the controller at the next step, with its observation
+    unconditioned: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
     planned: list[list[str | None]] = field(default_factory=list)
     controller: Any = None  # the low-level policy's per-row state
     terminator: Any = None  # the subtask terminator's per-row state
@@ -149,6 +151,7 @@ class AgentState:
             subtask_ended=np.zeros(count, dtype=bool),
             rows=list(range(count)),
             needs_instruction=np.ones(count, dtype=bool),
+            unconditioned=np.zeros(count, dtype=bool),
             **extra,
         )
         if instructions is not None:

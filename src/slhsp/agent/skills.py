@@ -76,11 +76,18 @@ class SkillController:
         )  # fmt: skip
 
     def condition(
-        self, rows: ControllerRows, which: Tensor, goals: list[str], instructions: list[str]
+        self,
+        rows: ControllerRows,
+        which: Tensor,
+        goals: list[str],
+        instructions: list[str],
+        observations: Tensor,
     ) -> None:
-        """z of each new instruction: the prior's mean, or a sample from it."""
+        """z of each new instruction: the prior's mean, or a sample from it (p(z | g), or
+        p(z | g, o_m) at the observation where the instruction starts)."""
         assert isinstance(rows, SkillRows) and rows.z is not None
-        prior = self.prior(*self.texts.batch(instructions))
+        start = observations if self.prior.reads_observation else None
+        prior = self.prior(*self.texts.batch(instructions), start)
         if self.sample_skill:
             noise = torch.randn(prior.mean.shape, generator=self.generator, device=which.device)
             z = prior.mean + prior.stddev * noise

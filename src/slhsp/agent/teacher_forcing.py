@@ -27,6 +27,7 @@ prior stage's ``z_from_prior_plan`` exact accuracy in ``metrics.json``.
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -37,18 +38,29 @@ from slhsp.agent.instructions import SKILL_SOURCES, mask_unplanned, subtask_text
 from slhsp.agent.policy import Predictions, TeacherForced
 from slhsp.data.episode import Episode
 from slhsp.data.text import encode_texts
-from slhsp.training.examples import SkillExample, ends_of, steps_of
+from slhsp.training.examples import SkillExample, ends_of, start_observations, steps_of
 from slhsp.training.run import RunModels, load_models
 from slhsp.training.validation import greedy_actions, posterior_parameters, prior_means
 
 
 def _prior_skills(
-    models: RunModels, texts: Sequence[Sequence[str | None]], device: torch.device | str
+    models: RunModels,
+    episodes: Sequence[Episode],
+    texts: Sequence[Sequence[str | None]],
+    device: torch.device | str,
 ) -> list[np.ndarray]:
+    """The prior's mean of each subtask's text (at the subtask's start observation when the
+    prior reads one)."""
     assert models.prior is not None
-    flat = [text or "" for row in texts for text in row]
-    unique = sorted(set(flat))
     limit = models.config.model.max_text_tokens
+    if models.prior.reads_observation:
+        flat = [text or "" for row in texts for text in row]
+        ids = [tuple(row) for row in encode_texts(models.tokenizer, flat, limit)]
+        starts = [o for e in episodes for o in start_observations(e)]
+        means = prior_means(models.prior, ids, 256, device, starts)
+        offsets = np.cumsum([0, *(len(row) for row in texts)])
+        return [np.stack(means[a:b]) for a, b in itertools.pairwise(offsets)]
+    unique = sorted({text or "" for row in texts for text in row})
     ids = [tuple(row) for row in encode_texts(models.tokenizer, unique, limit)]
     mean_of = dict(zip(unique, prior_means(models.prior, ids, 256, device), strict=True))
     return [np.stack([mean_of[text or ""] for text in row]) for row in texts]
@@ -86,7 +98,7 @@ def slhsp_teacher_forced(
         skill_means = _diagnostic_skills(models, episodes, instructions, batch_size, device)
     else:
         texts = subtask_texts(episodes, instructions, models.describer)
-        skill_means = _prior_skills(models, texts, device)
+        skill_means = _prior_skills(models, episodes, texts, device)
     takes = models.spaces.action.interaction_mask()
     predictions = greedy_actions(skills, episodes, skill_means, batch_size, device, takes)
     predictions = mask_unplanned(predictions, episodes, texts)

@@ -107,9 +107,15 @@ class TextController:
         return ids, ids != 0
 
     def condition(
-        self, rows: ControllerRows, which: Tensor, goals: list[str], instructions: list[str]
+        self,
+        rows: ControllerRows,
+        which: Tensor,
+        goals: list[str],
+        instructions: list[str],
+        observations: Tensor,
     ) -> None:
-        """Encode the text each of these rows follows now into its memory."""
+        """Encode the text each of these rows follows now into its memory (the observation is
+        not read)."""
         assert isinstance(rows, TextRows)
         assert rows.memory is not None and rows.memory_mask is not None
         ids, mask = self.texts.batch(goals if self.reads_goal else instructions)

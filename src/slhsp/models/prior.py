@@ -4,31 +4,61 @@ The instruction alone goes through the language encoder; its token features are 
 and mapped to a Gaussian over z. It is trained (Algorithm 2, Eq. 6) to match the frozen skill
 encoder's posterior of the instruction's segment: loss = KL(q_phi(z | s_m:n) || p_rho(z | g)),
 analytic for diagonal Gaussians.
+
+Beyond the paper (``prior.observation``): p_rho(z | g, o_m) also reads the observation at the
+subtask's first step, encoded as the skill decoder encodes observations; the pooled text and
+the observation vector are joined by a small MLP before the Gaussian head. The loss is the same.
 """
 
 from __future__ import annotations
 
+import torch
 from torch import Tensor, nn
 from torch.distributions import Normal
 
 from slhsp.config import ModelConfig
+from slhsp.envs.base import ObservationSpec
 from slhsp.models.blocks import GaussianHead, gaussian_kl, masked_mean
 from slhsp.models.language import LanguageEncoder
 from slhsp.models.loss import LossOutput
+from slhsp.models.observation import build_observation_encoder
 
 
 class SkillPrior(nn.Module):
-    """p_rho: instruction tokens -> Normal over z."""
+    """p_rho: instruction tokens (and, with ``observation``, the start observation) -> Normal
+    over z."""
 
-    def __init__(self, vocab_size: int, config: ModelConfig) -> None:
+    def __init__(
+        self, vocab_size: int, config: ModelConfig, observation: ObservationSpec | None = None
+    ) -> None:
         super().__init__()
         self.language = LanguageEncoder(vocab_size, config)
         self.head = GaussianHead(config.d_model, config.z_dim)
+        self.observation = (
+            build_observation_encoder(observation, config.d_model) if observation else None
+        )
+        width = config.d_model
+        self.join = (
+            nn.Sequential(nn.Linear(2 * width, width), nn.GELU(), nn.LayerNorm(width))
+            if observation
+            else None
+        )
 
-    def forward(self, text: Tensor, text_mask: Tensor) -> Normal:
-        """The skill distribution of each instruction."""
-        # text, text_mask: [B, L] -> Normal [B, Z]
-        return self.head(masked_mean(self.language(text, text_mask), text_mask))
+    @property
+    def reads_observation(self) -> bool:
+        """Whether the prior is p(z | g, o_m)."""
+        return self.observation is not None
+
+    def forward(self, text: Tensor, text_mask: Tensor, observation: Tensor | None = None) -> Normal:
+        """The skill distribution of each instruction (at its start observation)."""
+        # text, text_mask: [B, L]; observation: [B, *obs] -> Normal [B, Z]
+        pooled = masked_mean(self.language(text, text_mask), text_mask)
+        if self.observation is not None:
+            if observation is None:
+                raise ValueError("this skill prior reads the observation at the subtask's start")
+            assert self.join is not None
+            pooled = self.join(torch.cat([pooled, self.observation(observation)], dim=-1))
+        return self.head(pooled)
 
     def loss(self, prior: Normal, posterior_mean: Tensor, posterior_std: Tensor) -> LossOutput:
         """Eq. 6 summed over instructions: KL(q || p) with q's parameters given (unit: a skill)."""
@@ -38,3 +68,8 @@ class SkillPrior(nn.Module):
         return LossOutput(
             total=kl.sum(), count=float(kl.shape[0]), metrics={"mean_distance": distance.sum()}
         )
+
+
+def prior_of_batch(prior: SkillPrior, batch: dict[str, Tensor]) -> Normal:
+    """The prior's distribution of a collated prior batch (``collate_prior``)."""
+    return prior(batch["text"], batch["text_mask"], batch.get("observation"))

@@ -60,11 +60,13 @@ class SkillExample(StepsExample):
 
 @dataclass(frozen=True)
 class PriorExample:
-    """Instruction token ids and the frozen posterior q(z | segment) it should match."""
+    """Instruction token ids and the frozen posterior q(z | segment) it should match (and the
+    observation at the segment's start, for a prior that reads it)."""
 
     text: tuple[int, ...]
     mean: np.ndarray
     std: np.ndarray
+    observation: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.text)
@@ -130,6 +132,11 @@ def ends_of(episode: Episode) -> tuple[int, ...]:
     return tuple(s.end for s in episode.subtasks)
 
 
+def start_observations(episode: Episode) -> list[np.ndarray]:
+    """The observation at the first step of each ground-truth subtask."""
+    return [np.asarray(episode.observations[s.start]) for s in episode.subtasks]
+
+
 def _step_tensor(array: np.ndarray) -> Tensor:
     """A tensor of its own (a memory-mapped store's steps are read here, batch by batch)."""
     dtype = np.int32 if np.issubdtype(array.dtype, np.integer) else np.float32
@@ -193,14 +200,21 @@ def collate_skills(examples: Sequence[SkillExample]) -> dict[str, Tensor]:
 
 
 def collate_prior(examples: Sequence[PriorExample]) -> dict[str, Tensor]:
-    """Instruction tokens and the posterior mean/std [B, Z] to match."""
+    """Instruction tokens, the posterior mean/std [B, Z] to match and, where the examples have
+    them, the start observations [B, *obs]."""
     text, mask = collate_text([e.text for e in examples])
-    return {
+    batch = {
         "text": text,
         "text_mask": mask,
         "mean": torch.from_numpy(np.stack([e.mean for e in examples])),
         "std": torch.from_numpy(np.stack([e.std for e in examples])),
     }
+    observations = [e.observation for e in examples]
+    if any(o is not None for o in observations):
+        if any(o is None for o in observations):
+            raise ValueError("prior examples with and without start observations in one batch")
+        batch["observation"] = _step_tensor(np.stack(observations))  # type: ignore[arg-type]
+    return batch
 
 
 def step_units(batch: dict[str, Tensor]) -> int:

@@ -178,9 +178,10 @@ def build_skills(config: Config, spaces: Spaces, vocab_size: int) -> SkillModel:
     )
 
 
-def build_prior(config: Config, vocab_size: int) -> SkillPrior:
-    """An untrained skill prior."""
-    return SkillPrior(vocab_size, config.model)
+def build_prior(config: Config, vocab_size: int, spaces: Spaces) -> SkillPrior:
+    """An untrained skill prior (reading the start observation if ``prior.observation``)."""
+    observation = spaces.observation if config.prior.observation else None
+    return SkillPrior(vocab_size, config.model, observation)
 
 
 def require_stage(run_dir: Path, stage: str, needed_by: str) -> Path:
@@ -251,7 +252,7 @@ def load_models(
     builders = {
         "separator": lambda: build_separator(config, spaces, vocab),
         "skills": lambda: build_skills(config, spaces, vocab),
-        "prior": lambda: build_prior(config, vocab),
+        "prior": lambda: build_prior(config, vocab, spaces),
         "describer": lambda: Describer.from_spec(run_dir / DESCRIBER_SPEC, config.describer),
     }
     loaded: dict[str, Any] = dict.fromkeys(NETWORK_STAGES)

@@ -56,6 +56,7 @@ from slhsp.log import info as log_info
 from slhsp.machine import anonymous_memory_mb, torch_threads
 from slhsp.methods import find_method
 from slhsp.models.describer import Describer
+from slhsp.models.prior import prior_of_batch
 from slhsp.models.separator import Separator, inverse_frequency_weights
 from slhsp.training import distributed
 from slhsp.training.concurrent import split_threads, start_describer
@@ -70,6 +71,7 @@ from slhsp.training.examples import (
     collate_separator,
     collate_skills,
     ends_of,
+    start_observations,
     step_units,
     steps_of,
 )
@@ -126,7 +128,6 @@ EVAL_BATCH = 32
 _FREE_KEYS = ("trainer.", "agent.", "data.valid", "data.max_valid_episodes")
 
 Log = Callable[[str], None]
-
 
 
 @dataclass
@@ -696,10 +697,11 @@ def prior_stage(run: Run) -> None:
         posteriors = skill_targets(run, skills, episodes)
         flat = [(m[j], s[j]) for m, s in posteriors for j in range(len(m))]
         out: dict[str, Any] = {}
+        starts = [o for e in episodes for o in start_observations(e)]
         for name, text_of in (("plan", _plan_text), ("human", _human_text)):
             texts = [run.text_ids(text_of(s)) for e in episodes for s in e.subtasks]
-            means = prior_means(prior, texts, EVAL_BATCH, run.device)
-            out[f"kl_{name}"] = prior_kl(prior, texts, flat, EVAL_BATCH, run.device)
+            means = prior_means(prior, texts, EVAL_BATCH, run.device, starts)
+            out[f"kl_{name}"] = prior_kl(prior, texts, flat, EVAL_BATCH, run.device, starts)
             out[f"z_from_prior_{name}"] = _decoder(run, skills, episodes, _regroup(means, episodes))
         out["z_from_q"] = _decoder(run, skills, episodes, [m for m, _ in posteriors])
         return out
@@ -716,13 +718,16 @@ def prior_job(run: Run, skills: Any) -> StageJob:
     if not annotated:
         raise RunError("the ann subset is empty: raise data.ann_percent")
     targets = skill_targets(run, skills, annotated)
+    reads = cfg.prior.observation
     examples = [
-        PriorExample(run.text_ids(s.plan_text or ""), mean[j], std[j])
+        PriorExample(run.text_ids(s.plan_text or ""), mean[j], std[j], start if reads else None)
         for episode, (mean, std) in zip(annotated, targets, strict=True)
-        for j, s in enumerate(episode.subtasks)
+        for j, (s, start) in enumerate(
+            zip(episode.subtasks, start_observations(episode), strict=True)
+        )
     ]
     seed_initialisation(run, "prior")
-    prior = build_prior(cfg, run.vocab_size)
+    prior = build_prior(cfg, run.vocab_size, run.spaces)
     return StageJob("prior", prior, _prior_loss, examples, collate_prior, cfg.prior, units=None)
 
 
@@ -744,7 +749,7 @@ def _regroup(flat: Sequence[np.ndarray], episodes: Sequence[Episode]) -> list[np
 
 
 def _prior_loss(model: Any, batch: dict[str, torch.Tensor]) -> Any:
-    return model.loss(model(batch["text"], batch["text_mask"]), batch["mean"], batch["std"])
+    return model.loss(prior_of_batch(model, batch), batch["mean"], batch["std"])
 
 
 # ---- 5. describer ----------------------------------------------------------------------------

@@ -28,7 +28,7 @@ from slhsp.data.episode import NO_ARGUMENT, Episode
 from slhsp.data.text import normalize_text
 from slhsp.models.blocks import gaussian_kl
 from slhsp.models.describer import Describer
-from slhsp.models.prior import SkillPrior
+from slhsp.models.prior import SkillPrior, prior_of_batch
 from slhsp.models.separator import Separator
 from slhsp.models.skills import SkillModel
 from slhsp.training.examples import (
@@ -106,18 +106,46 @@ def prior_means(
     texts: Sequence[tuple[int, ...]],
     batch_size: int,
     device: torch.device | str,
+    observations: Sequence[np.ndarray] | None = None,
 ) -> list[np.ndarray]:
-    """The prior's mean [Z] of each tokenized instruction."""
+    """The prior's mean [Z] of each tokenized instruction (at its start observation, for a
+    prior that reads one)."""
+    return [m for m, _ in prior_parameters(prior, texts, batch_size, device, observations)]
+
+
+def prior_parameters(
+    prior: SkillPrior,
+    texts: Sequence[tuple[int, ...]],
+    batch_size: int,
+    device: torch.device | str,
+    observations: Sequence[np.ndarray] | None = None,
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The prior's (mean [Z], std [Z]) of each tokenized instruction."""
     prior.eval()
     z_dim = prior.head.linear.out_features // 2
+    mean, std = np.zeros(z_dim, np.float32), np.ones(z_dim, np.float32)
     examples = [
-        PriorExample(t, np.zeros(z_dim, np.float32), np.ones(z_dim, np.float32)) for t in texts
+        PriorExample(t, mean, std, o)
+        for t, o in zip(texts, _starts(prior, observations, len(texts)), strict=True)
     ]
 
-    def run(batch: dict[str, torch.Tensor]) -> list[np.ndarray]:
-        return list(prior(batch["text"], batch["text_mask"]).mean.cpu().numpy())
+    def run(batch: dict[str, torch.Tensor]) -> list[tuple[np.ndarray, np.ndarray]]:
+        distribution = prior_of_batch(prior, batch)
+        means, stds = distribution.mean.cpu().numpy(), distribution.stddev.cpu().numpy()
+        return list(zip(means, stds, strict=True))
 
     return map_batches(examples, collate_prior, run, batch_size, device, [len(t) for t in texts])
+
+
+def _starts(
+    prior: SkillPrior, observations: Sequence[np.ndarray] | None, count: int
+) -> Sequence[np.ndarray | None]:
+    """The start observations the prior reads (None for each text if it reads none)."""
+    if not prior.reads_observation:
+        return [None] * count
+    if observations is None or len(observations) != count:
+        raise ValueError("this skill prior reads each subtask's start observation: one per text")
+    return observations
 
 
 def prior_kl(
@@ -126,13 +154,20 @@ def prior_kl(
     posteriors: Sequence[tuple[np.ndarray, np.ndarray]],
     batch_size: int,
     device: torch.device | str,
+    observations: Sequence[np.ndarray] | None = None,
 ) -> float:
-    """Mean KL(q || p) over segments (texts and posterior parameters aligned)."""
+    """Mean KL(q || p) over segments (texts, posterior parameters and start observations
+    aligned)."""
     prior.eval()
-    examples = [PriorExample(t, m, s) for t, (m, s) in zip(texts, posteriors, strict=True)]
+    examples = [
+        PriorExample(t, m, s, o)
+        for t, (m, s), o in zip(
+            texts, posteriors, _starts(prior, observations, len(texts)), strict=True
+        )
+    ]
 
     def run(batch: dict[str, torch.Tensor]) -> list[float]:
-        p = prior(batch["text"], batch["text_mask"])
+        p = prior_of_batch(prior, batch)
         return gaussian_kl(Normal(batch["mean"], batch["std"]), p).cpu().tolist()
 
     values = map_batches(examples, collate_prior, run, batch_size, device, [len(t) for t in texts])

@@ -22,7 +22,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
 
 from slhsp.data.episode import Episode
 from slhsp.viz.files import save_figure
@@ -60,16 +59,9 @@ def skill_samples(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Prior samples [N, Z] (from plan texts) and posterior samples [N, Z] (from segments)."""
     from slhsp.data.text import encode_texts
-    from slhsp.training.examples import (
-        PriorExample,
-        SkillExample,
-        collate_prior,
-        ends_of,
-        map_batches,
-        steps_of,
-    )
+    from slhsp.training.examples import SkillExample, ends_of, start_observations, steps_of
     from slhsp.training.run import load_models
-    from slhsp.training.validation import posterior_parameters
+    from slhsp.training.validation import posterior_parameters, prior_parameters
 
     models = load_models(run_dir, "cpu", ("skills", "prior"))
     assert models.skills is not None and models.prior is not None
@@ -89,19 +81,10 @@ def skill_samples(
         zip(used, posterior_parameters(models.skills, examples, 32, "cpu"), strict=True)
     )
     texts = [episodes[e].subtasks[j].plan_text or "" for e, j in chosen]
-    ids = encode_texts(models.tokenizer, texts, limit)
+    ids = [tuple(t) for t in encode_texts(models.tokenizer, texts, limit)]
+    starts = [start_observations(episodes[e])[j] for e, j in chosen]
+    priors = prior_parameters(models.prior, ids, 64, "cpu", starts)
     z_dim = config.model.z_dim
-    prior_examples = [
-        PriorExample(tuple(t), np.zeros(z_dim, np.float32), np.ones(z_dim, np.float32)) for t in ids
-    ]
-    prior = models.prior.eval()
-
-    def prior_parameters(batch: dict[str, torch.Tensor]) -> list[tuple[np.ndarray, np.ndarray]]:
-        distribution = prior(batch["text"], batch["text_mask"])
-        mean, std = distribution.mean.numpy(), distribution.stddev.numpy()
-        return list(zip(mean, std, strict=True))
-
-    priors = map_batches(prior_examples, collate_prior, prior_parameters, 64, "cpu")
     rng = np.random.default_rng(seed)
     prior_z = np.stack([m + s * rng.standard_normal(z_dim) for m, s in priors])
     post = [(posteriors[e][0][j], posteriors[e][1][j]) for e, j in chosen]

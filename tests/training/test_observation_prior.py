@@ -1,0 +1,58 @@
+"""p(z | g, o_m) (``prior.observation``): trained by Algorithm 2 beside the paper's stages, read
+by the offline evaluation and by the online agent with the observation each subtask starts at."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from slhsp.agent import HierarchicalAgent
+from slhsp.agent.teacher_forcing import slhsp_teacher_forced
+from slhsp.config import load_config, save_config
+from slhsp.evaluation.online import run_tasks
+from slhsp.training.run import Spaces, load_models
+from slhsp.training.stages import run_stages
+from slhsp.training.synthetic import SPACE, SPEC, SyntheticEnv, synthetic_episodes
+from tests.training import fixtures
+from tests.training.fixtures import SYNTHETIC_OVERRIDES
+
+synthetic_run = fixtures.synthetic_run
+TRAIN, VALID = synthetic_episodes(48, seed=0), {"valid": synthetic_episodes(12, seed=1)}
+
+
+def observation_prior_run(synthetic_run: Path, out: Path) -> Path:
+    """The synthetic run with its prior retrained as p(z | g, o_m) (the other stages kept)."""
+    shutil.copytree(synthetic_run, out)
+    shutil.rmtree(out / "prior")
+    metrics = json.loads((out / "metrics.json").read_text())
+    del metrics["prior"]
+    (out / "metrics.json").write_text(json.dumps(metrics))
+    config = load_config("tiny", [*SYNTHETIC_OVERRIDES, "prior.observation=true"])
+    save_config(config, out / "config.yaml")
+    run_stages(config, out, ["prior"], train=TRAIN, valid=VALID, spaces=Spaces(SPEC, SPACE))
+    return out
+
+
+def test_observation_prior_trains_and_drives_the_agent(synthetic_run: Path, tmp_path: Path) -> None:
+    run = observation_prior_run(synthetic_run, tmp_path / "run")
+    metrics = json.loads((run / "metrics.json").read_text())["prior"]["valid"]
+    assert metrics["z_from_prior_plan"]["action_accuracy"] > 0.7
+    models = load_models(run, "cpu", ("skills", "prior"))
+    assert models.prior is not None and models.prior.reads_observation
+    episodes = VALID["valid"]
+    predictions = slhsp_teacher_forced(models, episodes, "plan")
+    assert [len(a) for a, _ in predictions] == [len(e) for e in episodes]
+    # the skill of each subtask depends on its start observation
+    first = episodes[0]
+    text_ids = models.tokenizer.encode(first.subtasks[0].plan_text or "")
+    text = torch.as_tensor([text_ids, text_ids])
+    starts = torch.as_tensor(np.stack([first.observations[0], episodes[1].observations[3]]))
+    z = models.prior(text, torch.ones_like(text, dtype=torch.bool), starts.long()).mean
+    assert not torch.allclose(z[0], z[1])
+    agent = HierarchicalAgent.load(run)
+    results = run_tasks(agent, [SyntheticEnv() for _ in episodes], episodes)
+    assert len(results) == len(episodes) and all(r.steps > 0 for r in results)
