@@ -21,6 +21,7 @@ from slhsp.agent.policy import (
     Prefix,
 )
 from slhsp.data.episode import Episode
+from slhsp.envs.grounding import TIMEOUT, VERDICTS, Grounding, Observed
 from slhsp.evaluation.online import run_tasks
 from slhsp.training.synthetic import SyntheticEnv, synthetic_episodes
 from tests.training import fixtures
@@ -262,3 +263,44 @@ def test_agent_satisfies_the_policy_contract(agent: HierarchicalAgent) -> None:
 
     assert isinstance(agent, Policy)
     assert agent.threshold == agent.models.boundary_threshold
+
+
+class GroundedOracle(OracleDescriber):
+    """A grounded describer that writes the true plan and records the groundings it reads."""
+
+    grounded = True
+
+    def __init__(self, episodes: list[Episode]) -> None:
+        super().__init__(episodes)
+        self.read: list[tuple[int, Grounding]] = []
+        self.observation_reader = self.read_observation
+
+    @staticmethod
+    def read_observation(observation: np.ndarray) -> Observed:
+        return Observed((f"cell{int(np.asarray(observation).sum()) % 5}",), None, False)
+
+    def next_instructions(  # type: ignore[override]
+        self, goals: list[str], previous: list[list[str]], groundings: list[Grounding]
+    ) -> list[str | None]:
+        self.read += [(len(p), g) for p, g in zip(previous, groundings, strict=True)]
+        return super().next_instructions(goals, previous)
+
+
+def test_a_grounded_describer_plans_in_closed_loop_from_what_the_agent_saw(
+    synthetic_run: Path,
+) -> None:
+    loaded = HierarchicalAgent.load(synthetic_run)
+    oracle = GroundedOracle(EPISODES)
+    loaded.planner = DescriberPlanner(oracle, loaded.config.max_subtasks)  # type: ignore[arg-type]
+    state = loaded.start([e.goal for e in EPISODES])
+    assert state.grounding is not None and state.planned == [[] for _ in EPISODES]
+    results = run_tasks(loaded, [SyntheticEnv() for _ in EPISODES], EPISODES)
+    assert any(len(r.instructions) > 1 for r in results)
+    # one call per instruction (and per end of plan), each with one verdict per instruction so far
+    assert len(oracle.read) >= sum(len(r.instructions) for r in results)
+    assert all(len(g.verdicts) == done for done, g in oracle.read)
+    assert all(v in VERDICTS for _, g in oracle.read for v in g.verdicts)
+    assert all(g.seen for _, g in oracle.read)  # the first observation is read before planning
+    assert any(TIMEOUT in g.verdicts for _, g in oracle.read) == any(
+        MAX_SUBTASK_STEPS in [rec["end"] for rec in r.records] for r in results
+    )

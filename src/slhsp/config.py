@@ -153,6 +153,17 @@ class DescriberConfig(StageConfig):
     # goal + previous instructions; the oldest instructions are dropped beyond it
     max_input_tokens: int = Field(192, ge=8, description="longest describer input in tokens")
     max_new_tokens: int = Field(32, ge=1, description="longest generated instruction")
+    # not in the paper (False = the paper's pi_de(g_j | g_1:j-1, I), whole plan written ahead):
+    # closed loop, one instruction after each subtask, reading how each instruction ended and
+    # what the agent has observed (slhsp.envs.grounding)
+    grounded: bool = Field(
+        False, description="closed loop: also read the verdicts so far and what was observed"
+    )
+    # grounded only: the share of extra training examples in which the last instruction failed
+    # and is written again (the expert never fails, so retries are taught this way)
+    retry_fraction: float = Field(
+        0.2, ge=0, le=1, description="grounded: extra examples that retry a failed instruction"
+    )
 
 
 class TrainerConfig(_Section):

@@ -9,6 +9,7 @@ import torch
 
 from slhsp.config import DescriberConfig
 from slhsp.data.text import END_OF_PLAN, train_tokenizer
+from slhsp.envs.grounding import Grounding
 from slhsp.models.describer import Describer, describer_input
 
 PLAN = ["go to the microwave", "open the microwave", "put the apple in the microwave"]
@@ -29,6 +30,44 @@ def test_input_joins_goal_step_last_and_earlier_instructions() -> None:
     )
     assert describer_input("g", ["a", "b", "c"]) == "goal: g step: 4 last: c earlier: a ; b"
     assert describer_input("g", ["c"], dropped=2) == "goal: g step: 4 last: c earlier: none"
+
+
+def test_grounded_input_marks_each_instruction_and_adds_the_summary() -> None:
+    grounding = Grounding(("ok", "failed"), ("apple on counter", "fridge"), "mug")
+    assert describer_input("g", ["a", "b"], grounding=grounding) == (
+        "goal: g step: 3 last: b (failed) earlier: a (ok) "
+        "holding: mug seen: apple on counter , fridge"
+    )
+    # dropped instructions keep the verdicts of the ones left in line
+    assert describer_input("g", ["b"], dropped=1, grounding=grounding).startswith(
+        "goal: g step: 3 last: b (failed) earlier: none"
+    )
+    grounded = _describer(SMALL.model_copy(update={"grounded": True, "max_input_tokens": 80}))
+    plain = _describer()
+    goal = "heat an apple"
+    assert grounded.input_ids(goal, PLAN[:1]) != plain.input_ids(goal, PLAN[:1])
+    # a paper describer ignores any grounding
+    assert plain.input_ids("g", ["a"], grounding) == plain.input_ids("g", ["a"])
+
+
+def test_grounded_describer_learns_to_retry_a_failed_instruction() -> None:
+    describer = _describer(SMALL.model_copy(update={"grounded": True, "max_input_tokens": 80}))
+    done = Grounding(("ok",), ("apple on counter",), None)
+    failed = Grounding(("failed",), ("apple on counter",), None)
+    cases = [(done, PLAN[1]), (failed, PLAN[0])]
+    inputs = [describer.input_ids("heat an apple", PLAN[:1], g) for g, _ in cases]
+    targets = [describer.target_ids(t) for _, t in cases]
+    batch = describer.collate_texts(inputs, targets)
+    optimizer = torch.optim.AdamW(describer.parameters(), lr=1e-2)
+    for _ in range(60):
+        out = describer.loss(describer(**batch), batch["labels"])
+        optimizer.zero_grad()
+        (out.total / out.count).backward()
+        optimizer.step()
+    written = describer.eval().next_instructions(
+        ["heat an apple"] * 2, [PLAN[:1]] * 2, groundings=[done, failed]
+    )
+    assert written == [PLAN[1], PLAN[0]]
 
 
 def test_long_inputs_drop_the_oldest_instructions_first() -> None:

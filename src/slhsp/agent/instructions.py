@@ -18,6 +18,7 @@ from collections.abc import Sequence
 
 from slhsp.agent.policy import Predictions
 from slhsp.data.episode import NO_ARGUMENT, Episode
+from slhsp.envs.grounding import Grounding, expert_groundings
 from slhsp.methods import INSTRUCTION_SOURCES
 from slhsp.models.describer import Describer
 
@@ -46,7 +47,8 @@ def subtask_texts(
     describer: Describer | None = None,
     batch_size: int = 256,
 ) -> list[list[str | None]]:
-    """The text conditioning each ground-truth subtask (None: the describer ended the plan)."""
+    """The text conditioning each ground-truth subtask (None: the describer ended the plan; a
+    grounded describer reads the expert's grounding before the subtask)."""
     check_source(instructions)
     for episode in episodes:
         if not episode.is_segmented:
@@ -65,6 +67,10 @@ def subtask_texts(
         for e in episodes
         for j in range(len(e.subtasks))
     ]
+    contexts: list[Grounding | None] = [None] * len(queries)
+    if describer.grounded:
+        read = describer.observation_reader
+        contexts = [g for e in episodes for g in expert_groundings(e, read)[: len(e.subtasks)]]
     written: list[str | None] = [None] * len(queries)
     describer.eval()
     # batches of similar input length pad little
@@ -74,8 +80,9 @@ def subtask_texts(
     for start in range(0, len(order), batch_size):
         chunk = order[start : start + batch_size]
         texts = describer.next_instructions(
-            [queries[q][0] for q in chunk], [queries[q][1] for q in chunk]
-        )
+            [queries[q][0] for q in chunk], [queries[q][1] for q in chunk],
+            groundings=[contexts[q] for q in chunk],
+        )  # fmt: skip
         for q, text in zip(chunk, texts, strict=True):
             written[q] = text
     texts: list[list[str | None]] = []

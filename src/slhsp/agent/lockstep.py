@@ -44,6 +44,7 @@ from slhsp.agent.policy import (
 from slhsp.config import AgentConfig
 from slhsp.data.episode import NO_ARGUMENT, Episode
 from slhsp.envs.base import ActionSpace, ObservationSpec
+from slhsp.envs.grounding import GroundingMemory
 
 
 class LockstepAgent:
@@ -95,6 +96,9 @@ class LockstepAgent:
                 self._condition(state, list(range(len(goals))))
         if not state.low_level:
             assert self.planner is not None
+            if getattr(self.planner, "grounded", False):
+                read = self.planner.observation_reader
+                state.grounding = [GroundingMemory(read) for _ in state.goals]
             ahead = self.planner.plan_ahead(state.goals, state.plans)
             state.planned = ahead if ahead is not None else [list(p) for p in state.plans]
         return state
@@ -157,6 +161,7 @@ class LockstepAgent:
         count = len(state.goals)
         if len(observations) != count:
             raise ValueError(f"{len(observations)} observations for {count} episodes")
+        self.observe(state, observations)
         if not state.low_level:
             self.plan(state)
         self._compact(state)
@@ -198,6 +203,17 @@ class LockstepAgent:
                     state.finish(int(i), STOP_ACTION)
         return actions, arguments
 
+    def observe(
+        self, state: AgentState, observations: Sequence[np.ndarray | None] | np.ndarray
+    ) -> None:
+        """Read the current observations into a grounded planner's memory (each once; ``act``
+        does it too, a caller that plans before acting calls it first)."""
+        if state.grounding is None:
+            return
+        for i in state.running:
+            if observations[i] is not None:
+                state.grounding[i].note(np.asarray(observations[i]), int(state.steps[i]))
+
     def _decide(
         self,
         state: AgentState,
@@ -234,7 +250,7 @@ class LockstepAgent:
         """End the current subtask of these episodes (the next ``act`` plans the next one)."""
         for i in episodes:
             if not state.done[i]:
-                self._end(state, i, SUBTASK_DONE)
+                self._end(state, i, SUBTASK_DONE, observed=True)
 
     def force_instruction(self, state: AgentState, episode: int, text: str) -> None:
         """Make episode ``episode`` follow ``text`` from its next step, as a new subtask.
@@ -247,6 +263,10 @@ class LockstepAgent:
         if state.instructions[episode] is not None and state.subtask_steps[episode] == 0:
             state.plans[episode][-1] = text
         else:
+            if state.grounding is not None and state.instructions[episode] is not None:
+                memory = state.grounding[episode]
+                if memory.ended is None and len(memory.verdicts) < len(state.plans[episode]):
+                    memory.end_subtask(timed_out=False, observed=True)  # cut short by the caller
             state.plans[episode].append(text)
         state.instructions[episode] = text
         state.needs_instruction[episode] = False
@@ -264,12 +284,14 @@ class LockstepAgent:
 
     # ---- internals --------------------------------------------------------------------------
 
-    def _end(self, state: AgentState, i: int, reason: str) -> None:
+    def _end(self, state: AgentState, i: int, reason: str, observed: bool = False) -> None:
         if not state.low_level and self.planner is not None and not self.planner.stepwise:
             state.subtask_steps[i] = 0  # the whole episode is one "subtask"
             return
         state.subtask_ended[i] = True
         state.note_subtask_end(i, reason)
+        if state.grounding is not None:
+            state.grounding[i].end_subtask(reason == MAX_SUBTASK_STEPS, observed)
         if state.low_level:
             state.finish(i, reason)
         else:

@@ -28,6 +28,7 @@ from torch import Tensor
 from slhsp.agent.policy import Predictions, Prefix
 from slhsp.data.episode import NO_ARGUMENT, Episode
 from slhsp.envs.base import ObservationSpec
+from slhsp.envs.grounding import Grounding, ObservationReader
 from slhsp.models.blocks import KVCache
 from slhsp.training.examples import StepsExample, collate_steps, segment_ids
 
@@ -85,6 +86,11 @@ class Planner(Protocol):
     stepwise: bool
     """True: a subtask end asks for the next instruction and outside plans may replace its own;
     False: the goal is the one instruction of the whole episode."""
+    observation_reader: ObservationReader | None
+    """A grounded planner's reader of observations (None: the planner reads none; the lockstep
+    agent then keeps no grounding)."""
+    grounded: bool
+    """It reads each episode's :class:`~slhsp.envs.grounding.Grounding` (closed loop)."""
 
     def plan_ahead(
         self, goals: Sequence[str], plans: Sequence[Sequence[str]]
@@ -93,9 +99,13 @@ class Planner(Protocol):
         ...
 
     def next_instructions(
-        self, goals: Sequence[str], plans: Sequence[Sequence[str]]
+        self,
+        goals: Sequence[str],
+        plans: Sequence[Sequence[str]],
+        groundings: Sequence[Grounding] | None = None,
     ) -> list[str | None]:
-        """The next instruction of each episode (None: the plan is over)."""
+        """The next instruction of each episode (None: the plan is over); a grounded planner
+        reads ``groundings``."""
         ...
 
 

@@ -1,4 +1,8 @@
-"""Planners: the describer (paper 3.4) and the goal as the only instruction (seq2seq)."""
+"""Planners: the describer (paper 3.4) and the goal as the only instruction (seq2seq).
+
+A grounded describer (``describer.grounded``, beyond the paper) plans in closed loop: nothing
+is written ahead, and each next instruction reads the episode's grounding (how each earlier
+instruction ended, what the agent has observed), kept by the lockstep agent."""
 
 from __future__ import annotations
 
@@ -6,6 +10,7 @@ from collections.abc import Sequence
 
 from slhsp.agent.parts import Planner
 from slhsp.agent.policy import END_OF_PLAN, MAX_SUBTASKS, AgentState
+from slhsp.envs.grounding import Grounding
 from slhsp.models.describer import Describer
 
 PLAN_BATCH = 256
@@ -14,18 +19,24 @@ PLAN_BATCH = 256
 class DescriberPlanner:
     """pi_de(g_j | g_1:j-1, I): greedy plans do not depend on observations, so each episode's
     whole plan is written in a few batched calls at the start; a forced instruction makes the
-    describer continue from it instead."""
+    describer continue from it instead. A grounded describer writes one instruction at a time,
+    after each subtask ends, from the episode's grounding."""
 
     stepwise = True
 
     def __init__(self, describer: Describer, max_subtasks: int) -> None:
         self.describer = describer
         self.max_subtasks = max_subtasks
+        self.grounded = bool(getattr(describer, "grounded", False))
+        self.observation_reader = getattr(describer, "observation_reader", None)
 
     def plan_ahead(
         self, goals: Sequence[str], plans: Sequence[Sequence[str]]
-    ) -> list[list[str | None]]:
-        """Each episode's greedy plan after ``plans``, in batched describer calls."""
+    ) -> list[list[str | None]] | None:
+        """Each episode's greedy plan after ``plans``, in batched describer calls (None for a
+        grounded describer: it plans as the episode goes)."""
+        if self.grounded:
+            return None
         planned: list[list[str | None]] = [list(p) for p in plans]
         open_rows = list(range(len(goals)))
         for _ in range(self.max_subtasks + 1):
@@ -46,9 +57,16 @@ class DescriberPlanner:
         return planned
 
     def next_instructions(
-        self, goals: Sequence[str], plans: Sequence[Sequence[str]]
+        self,
+        goals: Sequence[str],
+        plans: Sequence[Sequence[str]],
+        groundings: Sequence[Grounding] | None = None,
     ) -> list[str | None]:
-        """The describer's next instruction of each episode."""
+        """The describer's next instruction of each episode (from its grounding, if grounded)."""
+        if self.grounded:
+            return self.describer.next_instructions(
+                list(goals), [list(p) for p in plans], groundings=groundings
+            )
         return self.describer.next_instructions(list(goals), [list(p) for p in plans])
 
 
@@ -56,6 +74,8 @@ class GoalPlanner:
     """A flat policy's "plan": the goal is its one instruction, for the whole episode."""
 
     stepwise = False
+    grounded = False
+    observation_reader = None
 
     def plan_ahead(
         self, goals: Sequence[str], plans: Sequence[Sequence[str]]
@@ -64,7 +84,10 @@ class GoalPlanner:
         return None
 
     def next_instructions(
-        self, goals: Sequence[str], plans: Sequence[Sequence[str]]
+        self,
+        goals: Sequence[str],
+        plans: Sequence[Sequence[str]],
+        groundings: Sequence[Grounding] | None = None,
     ) -> list[str | None]:
         """The goal."""
         return list(goals)
@@ -79,9 +102,12 @@ def assign_instructions(state: AgentState, planner: Planner, max_subtasks: int) 
         return []
     unplanned = [i for i in need if not _next_known(state, i)]
     if unplanned:
-        texts = planner.next_instructions(
-            [state.goals[i] for i in unplanned], [state.plans[i] for i in unplanned]
-        )
+        goals, plans = [state.goals[i] for i in unplanned], [state.plans[i] for i in unplanned]
+        if state.grounding is not None:
+            groundings = [state.grounding[i].current(len(state.plans[i])) for i in unplanned]
+            texts = planner.next_instructions(goals, plans, groundings)
+        else:
+            texts = planner.next_instructions(goals, plans)
         for i, text in zip(unplanned, texts, strict=True):
             state.planned[i] = [*state.plans[i], text]
     fresh = []

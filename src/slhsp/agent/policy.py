@@ -27,6 +27,7 @@ import numpy as np
 from slhsp.data.episode import Episode
 from slhsp.data.matching import Predictions
 from slhsp.envs.base import ActionSpace
+from slhsp.envs.grounding import GroundingMemory
 
 RUNNING = ""
 END_OF_PLAN = "end_of_plan"
@@ -102,6 +103,8 @@ class AgentState:
     needs_instruction: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
     # a new instruction is given to the controller at the next step, with its observation
     unconditioned: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
+    # a grounded planner's memory of each episode (None: the planner reads no grounding)
+    grounding: list[GroundingMemory] | None = None
     planned: list[list[str | None]] = field(default_factory=list)
     controller: Any = None  # the low-level policy's per-row state
     terminator: Any = None  # the subtask terminator's per-row state

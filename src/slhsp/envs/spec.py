@@ -17,6 +17,7 @@ from typing import Any
 
 from slhsp.data.episode import Episode, Subtask
 from slhsp.envs.base import ActionSpace, Environment, ObservationSpec
+from slhsp.envs.grounding import ObservationReader
 
 Log = Callable[[str], None]
 
@@ -75,6 +76,8 @@ class EnvSpec:
     data_settings: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     """Default settings per split for ``build_data`` in experiments."""
     render: Renderer | None = None
+    read_observation: ObservationReader | None = None
+    """One observation in words, for a grounded describer (None: it reads verdicts only)."""
 
     def __post_init__(self) -> None:
         if not self.splits or self.splits[0] != "train":

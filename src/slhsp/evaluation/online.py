@@ -207,7 +207,10 @@ def _lockstep(
     """Step every running episode until all have ended; the end reason of each."""
     ends = [""] * len(envs)
     reported = np.zeros(len(envs), dtype=bool)
+    observe = getattr(policy, "observe", None)  # a grounded planner reads before it plans
     while state.running:
+        if observe is not None:
+            observe(state, observations)
         forced, forced_arguments = supervisor.forced()
         actions, arguments = policy.act(state, observations, forced, forced_arguments)
         supervisor.acted(actions, forced)

@@ -4,6 +4,10 @@ The goal and the instructions so far are joined into one input string (``describ
 the target is the next instruction in its plan form (``Subtask.plan_text``: ALFRED navigation
 becomes "Go to the X"), or the end-of-plan token ``<eop>`` after the last one.
 
+Beyond the paper, a grounded describer (``describer.grounded``) also reads a
+:class:`~slhsp.envs.grounding.Grounding`: each earlier instruction is marked with how it ended
+("(ok)", "(failed)", "(timeout)"), and a summary of what the agent holds and has seen follows.
+
 By default a small T5 (``transformers.T5ForConditionalGeneration``) is trained from scratch,
 sized by the describer section of the config, with the run's tokenizer (``data/text.py``).
 ``describer.pretrained: PATH`` fine-tunes a local T5 checkpoint (t5-small, as in the paper)
@@ -31,22 +35,37 @@ from transformers import (
 from slhsp.config import DescriberConfig
 from slhsp.data.batching import pad_sequences, padding_mask
 from slhsp.data.text import END_OF_PLAN
+from slhsp.envs.grounding import Grounding, ObservationReader, grounding_text, verdict_of
 from slhsp.models.loss import LossOutput
 
 IGNORE = -100
 
 
-def describer_input(goal: str, previous: Sequence[str], dropped: int = 0) -> str:
-    """The describer's input text: goal, step number, last instruction, the earlier ones.
+def describer_input(
+    goal: str, previous: Sequence[str], dropped: int = 0, grounding: Grounding | None = None
+) -> str:
+    """The describer's input text: goal, step number, last instruction, the earlier ones (and
+    for a grounded describer how each ended, what the agent holds and has seen).
 
     The step number and the last instruction come first, next to the goal, so that a small
     model trained from scratch need not count or look far back to know where the plan is.
     ``dropped`` counts the earliest instructions left out of ``previous`` (a long plan).
     """
-    last = previous[-1] if previous else "none"
-    earlier = " ; ".join(previous[:-1]) if len(previous) > 1 else "none"
+
+    def marked(text: str, index: int) -> str:
+        verdict = verdict_of(grounding, index)
+        return f"{text} ({verdict})" if verdict is not None else text
+
+    start = len(grounding.verdicts) - len(previous) if grounding is not None else 0
+    last = marked(previous[-1], start + len(previous) - 1) if previous else "none"
+    earlier = (
+        " ; ".join(marked(t, start + i) for i, t in enumerate(previous[:-1]))
+        if len(previous) > 1
+        else "none"
+    )
     step = dropped + len(previous) + 1
-    return f"goal: {goal} step: {step} last: {last} earlier: {earlier}"
+    text = f"goal: {goal} step: {step} last: {last} earlier: {earlier}"
+    return f"{text} {grounding_text(grounding)}" if grounding is not None else text
 
 
 class Describer(nn.Module):
@@ -58,8 +77,13 @@ class Describer(nn.Module):
         tokenizer: PreTrainedTokenizerBase,
         max_input_tokens: int,
         max_new_tokens: int,
+        grounded: bool = False,
     ) -> None:
         super().__init__()
+        self.grounded = grounded
+        # the environment's observation in words, set by whoever builds or loads it for an
+        # environment (a grounded describer's expert groundings are read with it)
+        self.observation_reader: ObservationReader | None = None
         self.model = model
         self.tokenizer = tokenizer
         self.max_input_tokens = max_input_tokens
@@ -94,7 +118,9 @@ class Describer(nn.Module):
                 decoder_start_token_id=tokenizer.pad_token_id,
             )
             model = T5ForConditionalGeneration(t5)
-        return cls(model, tokenizer, config.max_input_tokens, config.max_new_tokens)
+        return cls(
+            model, tokenizer, config.max_input_tokens, config.max_new_tokens, config.grounded
+        )
 
     def save_spec(self, folder: Path) -> None:
         """Write the T5 configuration and the tokenizer to ``folder`` (weights go elsewhere)."""
@@ -114,16 +140,22 @@ class Describer(nn.Module):
             tokenizer,
             config.max_input_tokens,
             config.max_new_tokens,
+            config.grounded,
         )
 
     # ---- text <-> ids -------------------------------------------------------------------
 
-    def input_ids(self, goal: str, previous: Sequence[str]) -> list[int]:
+    def input_ids(
+        self, goal: str, previous: Sequence[str], grounding: Grounding | None = None
+    ) -> list[int]:
         """Token ids of the input; the oldest instructions are dropped until it fits."""
+        if self.grounded and grounding is None:
+            grounding = Grounding(verdicts=("ok",) * len(previous))
         previous = list(previous)
         dropped = 0
         while True:
-            ids = self.tokenizer(describer_input(goal, previous, dropped))["input_ids"]
+            text = describer_input(goal, previous, dropped, grounding if self.grounded else None)
+            ids = self.tokenizer(text)["input_ids"]
             if len(ids) <= self.max_input_tokens or len(previous) <= 1:
                 return (
                     ids[: self.max_input_tokens - 1] + ids[-1:]
@@ -180,14 +212,21 @@ class Describer(nn.Module):
 
     @torch.no_grad()
     def next_instructions(
-        self, goals: Sequence[str], previous: Sequence[Sequence[str]], sample: bool = False
+        self,
+        goals: Sequence[str],
+        previous: Sequence[Sequence[str]],
+        sample: bool = False,
+        groundings: Sequence[Grounding | None] | None = None,
     ) -> list[str | None]:
-        """The next instruction of each episode (greedy unless ``sample``); None = end of plan."""
+        """The next instruction of each episode (greedy unless ``sample``); None = end of plan.
+        A grounded describer also reads each episode's grounding (none given: every earlier
+        instruction ``ok``, nothing seen)."""
         if not goals:
             return []
         device = next(self.model.parameters()).device
+        contexts = list(groundings) if groundings is not None else [None] * len(goals)
         batch = self.collate_texts(
-            [self.input_ids(g, p) for g, p in zip(goals, previous, strict=True)]
+            [self.input_ids(g, p, c) for g, p, c in zip(goals, previous, contexts, strict=True)]
         )
         generation = GenerationConfig(
             max_new_tokens=self.max_new_tokens,

@@ -33,6 +33,7 @@ from transformers import PreTrainedTokenizerBase
 from slhsp.config import Config, read_run_config
 from slhsp.data.text import load_tokenizer
 from slhsp.envs.base import ActionSpace, ObservationSpec
+from slhsp.envs.grounding import ObservationReader
 from slhsp.models.describer import Describer
 from slhsp.models.prior import SkillPrior
 from slhsp.models.separator import Separator
@@ -111,6 +112,17 @@ def environment_spaces(env: str) -> Spaces:
     except ValueError as error:
         raise RunError(str(error)) from None
     return Spaces(spec.observation, spec.action)
+
+
+def observation_reader(env: str) -> ObservationReader | None:
+    """The environment's observation in words (``EnvSpec.read_observation``), for a grounded
+    describer; None where it has none."""
+    from slhsp.registry import find_env
+
+    try:
+        return find_env(env).read_observation
+    except ValueError:
+        return None
 
 
 def write_json(path: Path, value: Any) -> None:
@@ -261,6 +273,8 @@ def load_models(
         model = builders[stage]()
         load_weights(model, weights)
         loaded[stage] = model.to(device).eval()
+    if loaded["describer"] is not None:
+        loaded["describer"].observation_reader = observation_reader(config.data.env)
     threshold = boundary_threshold(run_dir) if (run_dir / BOUNDARY).is_file() else 0.5
     return RunModels(config, spaces, tokenizer, **loaded, boundary_threshold=threshold)
 

@@ -39,7 +39,7 @@ import resource
 import time
 import zlib
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -52,6 +52,7 @@ from slhsp.data.episode import Episode
 from slhsp.data.sparse import SparseSplit, sparse_split
 from slhsp.data.store import load_episodes
 from slhsp.data.text import encode_texts, load_tokenizer, save_tokenizer, train_tokenizer
+from slhsp.envs.grounding import FAILED, TIMEOUT, expert_groundings
 from slhsp.log import info as log_info
 from slhsp.machine import anonymous_memory_mb, torch_threads
 from slhsp.methods import find_method
@@ -91,6 +92,7 @@ from slhsp.training.run import (
     build_separator,
     build_skills,
     environment_spaces,
+    observation_reader,
     read_json,
     repair_damaged,
     require_stage,
@@ -755,19 +757,43 @@ def _prior_loss(model: Any, batch: dict[str, torch.Tensor]) -> Any:
 # ---- 5. describer ----------------------------------------------------------------------------
 
 
-def describer_examples(describer: Describer, episodes: Sequence[Episode]) -> list[DescriberExample]:
-    """(goal + previous plan texts) -> next plan text, and -> end of plan after the last."""
+def describer_examples(
+    describer: Describer,
+    episodes: Sequence[Episode],
+    retry_fraction: float = 0.0,
+    seed: int = 0,
+) -> list[DescriberExample]:
+    """(goal + previous plan texts) -> next plan text, and -> end of plan after the last.
+
+    A grounded describer also reads the expert's grounding before each subtask (observations
+    up to its first step, read by its observation reader); ``retry_fraction`` of the subtasks
+    add an example in which that subtask has just failed (or timed out) and is the target
+    again.
+    """
+    rng = np.random.default_rng(seed)
     examples = []
     for episode in episodes:
         plans = [s.plan_text or "" for s in episode.subtasks]
+        read = describer.observation_reader
+        groundings = expert_groundings(episode, read) if describer.grounded else None
         for j in range(len(plans) + 1):
             target = plans[j] if j < len(plans) else None
+            grounding = groundings[j] if groundings is not None else None
             examples.append(
                 DescriberExample(
-                    tuple(describer.input_ids(episode.goal, plans[:j])),
+                    tuple(describer.input_ids(episode.goal, plans[:j], grounding)),
                     tuple(describer.target_ids(target)),
                 )
             )
+            if grounding is not None and target is not None and rng.random() < retry_fraction:
+                verdict = FAILED if rng.random() < 0.5 else TIMEOUT
+                retry = replace(grounding, verdicts=(*grounding.verdicts, verdict))
+                examples.append(
+                    DescriberExample(
+                        tuple(describer.input_ids(episode.goal, plans[: j + 1], retry)),
+                        tuple(describer.target_ids(target)),
+                    )
+                )
     return examples
 
 
@@ -797,7 +823,8 @@ def describer_job(run: Run) -> StageJob:
         raise RunError("the ann subset is empty: raise data.ann_percent")
     seed_initialisation(run, "describer")
     describer = Describer.build(cfg.describer, run.tokenizer)
-    examples = describer_examples(describer, annotated)
+    describer.observation_reader = observation_reader(cfg.data.env)
+    examples = describer_examples(describer, annotated, cfg.describer.retry_fraction, cfg.seed)
 
     def collate(items: list[DescriberExample]) -> dict[str, torch.Tensor]:
         return describer.collate_texts([e.inputs for e in items], [e.target for e in items])

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from collections import defaultdict
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 
 import numpy as np
 import torch
@@ -26,6 +27,7 @@ from torch.distributions import Normal
 from slhsp.data.batching import pad_sequences
 from slhsp.data.episode import NO_ARGUMENT, Episode
 from slhsp.data.text import normalize_text
+from slhsp.envs.grounding import Grounding, expert_groundings
 from slhsp.models.blocks import gaussian_kl
 from slhsp.models.describer import Describer
 from slhsp.models.prior import SkillPrior, prior_of_batch
@@ -274,13 +276,23 @@ def describer_metrics(
     batch_size: int,
     max_subtasks: int,
 ) -> dict[str, float]:
-    """Exact match of next instructions (teacher-forced context) and of free-running plans."""
+    """Exact match of next instructions (teacher-forced context) and of free-running plans.
+
+    A grounded describer reads the expert's grounding before each subtask; its free-running
+    plans see the expert's observations
+    up to the start of the subtask they plan (after the expert's last subtask, all of them).
+    """
     describer.eval()
     queries = [
         (e.goal, [s.plan_text or "" for s in e.subtasks[:j]])
         for e in episodes
         for j in range(len(e.subtasks) + 1)
     ]
+    read = describer.observation_reader
+    expert = [expert_groundings(e, read) for e in episodes] if describer.grounded else None
+    contexts: list[Grounding | None] = (
+        [g for row in expert for g in row] if expert is not None else [None] * len(queries)
+    )
     targets = [
         normalize_text(e.subtasks[j].plan_text or "") if j < len(e.subtasks) else None
         for e in episodes
@@ -289,7 +301,10 @@ def describer_metrics(
     predicted: list[str | None] = []
     for start in range(0, len(queries), batch_size):
         chunk = queries[start : start + batch_size]
-        predicted += describer.next_instructions([g for g, _ in chunk], [p for _, p in chunk])
+        predicted += describer.next_instructions(
+            [g for g, _ in chunk], [p for _, p in chunk],
+            groundings=contexts[start : start + batch_size],
+        )  # fmt: skip
     kinds = [
         e.subtasks[j].kind if j < len(e.subtasks) else None
         for e in episodes
@@ -302,7 +317,9 @@ def describer_metrics(
     for match, kind in zip(matches, kinds, strict=True):
         if kind is not None:
             by_kind[kind].append(match)
-    plans = free_running_plans(describer, [e.goal for e in episodes], batch_size, max_subtasks)
+    plans = free_running_plans(
+        describer, [e.goal for e in episodes], batch_size, max_subtasks, expert
+    )
     whole = [
         [normalize_text(p) for p in plan] == [normalize_text(s.plan_text or "") for s in e.subtasks]
         for plan, e in zip(plans, episodes, strict=True)
@@ -318,9 +335,21 @@ def describer_metrics(
 
 
 def free_running_plans(
-    describer: Describer, goals: Sequence[str], batch_size: int, max_subtasks: int
+    describer: Describer,
+    goals: Sequence[str],
+    batch_size: int,
+    max_subtasks: int,
+    groundings: Sequence[Sequence[Grounding] | None] | None = None,
 ) -> list[list[str]]:
-    """The describer's whole plan for each goal (its own instructions as context)."""
+    """The describer's whole plan for each goal (its own instructions as context; for a
+    grounded describer, ``groundings[i][j]`` before instruction j, the last one after)."""
+
+    def context(row: int, done: int) -> Grounding | None:
+        given = groundings[row] if groundings is not None else None
+        if not given:
+            return None
+        return replace(given[min(done, len(given) - 1)], verdicts=("ok",) * done)
+
     plans: list[list[str]] = [[] for _ in goals]
     open_rows = list(range(len(goals)))
     for _ in range(max_subtasks):
@@ -329,7 +358,10 @@ def free_running_plans(
         still = []
         for start in range(0, len(open_rows), batch_size):
             rows = open_rows[start : start + batch_size]
-            texts = describer.next_instructions([goals[i] for i in rows], [plans[i] for i in rows])
+            texts = describer.next_instructions(
+                [goals[i] for i in rows], [plans[i] for i in rows],
+                groundings=[context(i, len(plans[i])) for i in rows],
+            )  # fmt: skip
             for row, text in zip(rows, texts, strict=True):
                 if text is not None:
                     plans[row].append(text)

@@ -123,6 +123,7 @@ def _render(
 
 def _spec() -> EnvSpec:
     from slhsp.envs.alfred.env import ACTION_SPACE, OBSERVATION_SPEC
+    from slhsp.envs.alfred.observed import read_observation
 
     settings: dict[str, Any] = {"skip_bad": True}
     return EnvSpec(
@@ -139,6 +140,7 @@ def _spec() -> EnvSpec:
         check=_check,
         data_settings={split: settings for split in SPLITS},
         render=_render,
+        read_observation=read_observation,
     )
 
 
@@ -156,6 +158,7 @@ def _features_spec() -> EnvSpec:
         make=_features_make,
         build_data=_features_build,
         check=_features_check,
+        read_observation=None,  # ResNet features have no words
     )
 
 

@@ -1,5 +1,7 @@
-"""p(z | g, o_m) (``prior.observation``): trained by Algorithm 2 beside the paper's stages, read
-by the offline evaluation and by the online agent with the observation each subtask starts at."""
+"""Beyond the paper: p(z | g, o_m) (``prior.observation``), trained by Algorithm 2 beside the
+paper's stages and read by the offline evaluation and the online agent with the observation each
+subtask starts at; and the grounded describer (``describer.grounded``), trained on the expert's
+groundings and planning in closed loop."""
 
 from __future__ import annotations
 
@@ -24,21 +26,21 @@ synthetic_run = fixtures.synthetic_run
 TRAIN, VALID = synthetic_episodes(48, seed=0), {"valid": synthetic_episodes(12, seed=1)}
 
 
-def observation_prior_run(synthetic_run: Path, out: Path) -> Path:
-    """The synthetic run with its prior retrained as p(z | g, o_m) (the other stages kept)."""
+def retrained(synthetic_run: Path, out: Path, stage: str, override: str) -> Path:
+    """The synthetic run with one stage retrained under ``override`` (the others kept)."""
     shutil.copytree(synthetic_run, out)
-    shutil.rmtree(out / "prior")
+    shutil.rmtree(out / stage)
     metrics = json.loads((out / "metrics.json").read_text())
-    del metrics["prior"]
+    del metrics[stage]
     (out / "metrics.json").write_text(json.dumps(metrics))
-    config = load_config("tiny", [*SYNTHETIC_OVERRIDES, "prior.observation=true"])
+    config = load_config("tiny", [*SYNTHETIC_OVERRIDES, override])
     save_config(config, out / "config.yaml")
-    run_stages(config, out, ["prior"], train=TRAIN, valid=VALID, spaces=Spaces(SPEC, SPACE))
+    run_stages(config, out, [stage], train=TRAIN, valid=VALID, spaces=Spaces(SPEC, SPACE))
     return out
 
 
 def test_observation_prior_trains_and_drives_the_agent(synthetic_run: Path, tmp_path: Path) -> None:
-    run = observation_prior_run(synthetic_run, tmp_path / "run")
+    run = retrained(synthetic_run, tmp_path / "run", "prior", "prior.observation=true")
     metrics = json.loads((run / "metrics.json").read_text())["prior"]["valid"]
     assert metrics["z_from_prior_plan"]["action_accuracy"] > 0.7
     models = load_models(run, "cpu", ("skills", "prior"))
@@ -56,3 +58,21 @@ def test_observation_prior_trains_and_drives_the_agent(synthetic_run: Path, tmp_
     agent = HierarchicalAgent.load(run)
     results = run_tasks(agent, [SyntheticEnv() for _ in episodes], episodes)
     assert len(results) == len(episodes) and all(r.steps > 0 for r in results)
+
+
+def test_grounded_describer_trains_and_plans_in_closed_loop(
+    synthetic_run: Path, tmp_path: Path
+) -> None:
+    run = retrained(synthetic_run, tmp_path / "run", "describer", "describer.grounded=true")
+    metrics = json.loads((run / "metrics.json").read_text())["describer"]
+    # retries of failed instructions are extra examples beside one per instruction and end
+    plain = json.loads((synthetic_run / "metrics.json").read_text())["describer"]
+    assert metrics["train_examples"] > plain["train_examples"]
+    assert metrics["valid"]["exact_match"] > 0.2  # an untrained one gets 0
+    agent = HierarchicalAgent.load(run)
+    assert agent.planner is not None and agent.planner.grounded
+    episodes = VALID["valid"]
+    state = agent.start([e.goal for e in episodes])
+    assert state.grounding is not None and state.planned == [[] for _ in episodes]
+    results = run_tasks(agent, [SyntheticEnv() for _ in episodes], episodes)
+    assert any(r.instructions for r in results)
