@@ -90,3 +90,28 @@ def test_unknown_methods_and_environments_name_the_known_ones() -> None:
         load_config("tiny", ["method=nope"])
     with pytest.raises(ConfigError, match="environments: babyai, alfred"):
         load_config("tiny", ["data.env=nope"])
+
+
+def test_a_preset_lays_its_values_over_its_base() -> None:
+    plus, cpu = load_config("cpu-plus"), load_config("cpu")
+    assert plus.prior.observation and plus.describer.grounded
+    assert not cpu.prior.observation and not cpu.describer.grounded
+    # everything the preset does not set is its base's, section by section
+    assert plus.describer.max_steps == cpu.describer.max_steps
+    assert plus.prior.max_steps == cpu.prior.max_steps and plus.skills == cpu.skills
+    assert plus.data == cpu.data and plus.model == cpu.model
+    changed = {k for k, v in plus.model_dump().items() if v != cpu.model_dump()[k]}
+    assert changed == {"prior", "describer"}
+
+
+def test_a_file_base_is_found_beside_it_and_bad_bases_fail_clearly(tmp_path: Path) -> None:
+    (tmp_path / "mine.yaml").write_text("base: cpu\nskills:\n  beta: 0.05\n")
+    (tmp_path / "child.yaml").write_text("base: mine.yaml\nseed: 3\n")
+    child = load_config(str(tmp_path / "child.yaml"))
+    assert child.seed == 3 and child.skills.beta == 0.05 and child.skills.epochs == 8
+    (tmp_path / "loop.yaml").write_text("base: loop.yaml\n")
+    with pytest.raises(ConfigError, match="at most"):
+        load_config(str(tmp_path / "loop.yaml"))
+    (tmp_path / "list.yaml").write_text("base: [cpu]\n")
+    with pytest.raises(ConfigError, match="names one preset"):
+        load_config(str(tmp_path / "list.yaml"))

@@ -280,7 +280,40 @@ def read_run_config(path: str | Path) -> Config:
         raise ConfigError(f"invalid configuration ({path}):\n{error}") from error
 
 
-def _read_yaml(preset_or_file: str) -> dict[str, Any]:
+def _read_yaml(preset_or_file: str, depth: int = 0) -> dict[str, Any]:
+    """A preset or YAML file's values; ``base: PRESET_OR_FILE`` in it reads that one first and
+    lays these values over it (sections merged key by key)."""
+    values = _read_one_yaml(preset_or_file)
+    base = values.pop(BASE_KEY, None)
+    if base is None:
+        return values
+    if not isinstance(base, str) or depth >= MAX_BASE_DEPTH:
+        raise ConfigError(
+            f"{preset_or_file}: {BASE_KEY} names one preset or YAML file "
+            f"(at most {MAX_BASE_DEPTH} deep)"
+        )
+    folder = Path(preset_or_file).parent
+    relative = folder / base
+    source = str(relative) if not Path(base).is_absolute() and relative.is_file() else base
+    return _merged(_read_yaml(source, depth + 1), values)
+
+
+BASE_KEY, MAX_BASE_DEPTH = "base", 4
+
+
+def _merged(base: dict[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
+    """``base`` with ``over`` laid on it, mappings merged key by key."""
+    out = dict(base)
+    for key, value in over.items():
+        below = out.get(key)
+        if isinstance(value, Mapping) and isinstance(below, Mapping):
+            out[key] = _merged(dict(below), value)
+        else:
+            out[key] = value
+    return out
+
+
+def _read_one_yaml(preset_or_file: str) -> dict[str, Any]:
     path = Path(preset_or_file)
     if path.suffix in (".yaml", ".yml") or path.exists():
         if not path.is_file():
