@@ -24,6 +24,19 @@ def _describer(config: DescriberConfig = SMALL) -> Describer:
     return Describer.build(config, tokenizer)
 
 
+def fit(
+    describer: Describer, inputs: list[list[int]], targets: list[list[int]], steps: int = 60
+) -> None:
+    """Full-batch AdamW steps on (input, target) pairs."""
+    batch = describer.collate_texts(inputs, targets)
+    optimizer = torch.optim.AdamW(describer.parameters(), lr=1e-2)
+    for _ in range(steps):
+        out = describer.loss(describer(**batch), batch["labels"])
+        optimizer.zero_grad()
+        (out.total / out.count).backward()
+        optimizer.step()
+
+
 def test_input_joins_goal_step_last_and_earlier_instructions() -> None:
     assert describer_input("heat an apple", []) == (
         "goal: heat an apple step: 1 last: none earlier: none"
@@ -35,7 +48,7 @@ def test_input_joins_goal_step_last_and_earlier_instructions() -> None:
 def test_grounded_input_marks_each_instruction_and_adds_the_summary() -> None:
     grounding = Grounding(("ok", "failed"), ("apple on counter", "fridge"), "mug")
     assert describer_input("g", ["a", "b"], grounding=grounding) == (
-        "goal: g step: 3 last: b (failed) earlier: a (ok) "
+        "goal: g step: 3 last: b (failed) earlier: a "
         "holding: mug seen: apple on counter , fridge"
     )
     # dropped instructions keep the verdicts of the ones left in line
@@ -56,14 +69,7 @@ def test_grounded_describer_learns_to_retry_a_failed_instruction() -> None:
     failed = Grounding(("failed",), ("apple on counter",), None)
     cases = [(done, PLAN[1]), (failed, PLAN[0])]
     inputs = [describer.input_ids("heat an apple", PLAN[:1], g) for g, _ in cases]
-    targets = [describer.target_ids(t) for _, t in cases]
-    batch = describer.collate_texts(inputs, targets)
-    optimizer = torch.optim.AdamW(describer.parameters(), lr=1e-2)
-    for _ in range(60):
-        out = describer.loss(describer(**batch), batch["labels"])
-        optimizer.zero_grad()
-        (out.total / out.count).backward()
-        optimizer.step()
+    fit(describer, inputs, [describer.target_ids(t) for _, t in cases], steps=200)
     written = describer.eval().next_instructions(
         ["heat an apple"] * 2, [PLAN[:1]] * 2, groundings=[done, failed]
     )
@@ -87,14 +93,7 @@ def test_end_of_plan_target_is_its_own_token() -> None:
 def test_trained_describer_writes_the_plan_and_ends_it() -> None:
     describer = _describer()
     inputs = [describer.input_ids("heat an apple", PLAN[:j]) for j in range(4)]
-    targets = [describer.target_ids(PLAN[j] if j < 3 else None) for j in range(4)]
-    batch = describer.collate_texts(inputs, targets)
-    optimizer = torch.optim.AdamW(describer.parameters(), lr=1e-2)
-    for _ in range(60):
-        out = describer.loss(describer(**batch), batch["labels"])
-        optimizer.zero_grad()
-        (out.total / out.count).backward()
-        optimizer.step()
+    fit(describer, inputs, [describer.target_ids(PLAN[j] if j < 3 else None) for j in range(4)])
     describer.eval()
     produced = describer.next_instructions(["heat an apple"] * 4, [PLAN[:j] for j in range(4)])
     assert produced == [*PLAN, None]

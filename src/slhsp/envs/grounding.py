@@ -22,8 +22,8 @@ from slhsp.data.episode import Episode
 
 OK, FAILED, TIMEOUT = "ok", "failed", "timeout"
 VERDICTS = (OK, FAILED, TIMEOUT)
-MAX_SEEN = 20
-"""Object words kept in the summary (the first seen)."""
+MAX_SEEN = 12
+"""Object words kept in the summary (the first seen): it is most of the describer's input."""
 
 
 @dataclass(frozen=True)

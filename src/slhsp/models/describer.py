@@ -6,7 +6,7 @@ becomes "Go to the X"), or the end-of-plan token ``<eop>`` after the last one.
 
 Beyond the paper, a grounded describer (``describer.grounded``) also reads a
 :class:`~slhsp.envs.grounding.Grounding`: each earlier instruction is marked with how it ended
-("(ok)", "(failed)", "(timeout)"), and a summary of what the agent holds and has seen follows.
+("(failed)", "(timeout)"; one that ended well is not marked), and a summary of what the agent holds and has seen follows.
 
 By default a small T5 (``transformers.T5ForConditionalGeneration``) is trained from scratch,
 sized by the describer section of the config, with the run's tokenizer (``data/text.py``).
@@ -35,7 +35,7 @@ from transformers import (
 from slhsp.config import DescriberConfig
 from slhsp.data.batching import pad_sequences, padding_mask
 from slhsp.data.text import END_OF_PLAN
-from slhsp.envs.grounding import Grounding, ObservationReader, grounding_text, verdict_of
+from slhsp.envs.grounding import OK, Grounding, ObservationReader, grounding_text, verdict_of
 from slhsp.models.loss import LossOutput
 
 IGNORE = -100
@@ -54,7 +54,7 @@ def describer_input(
 
     def marked(text: str, index: int) -> str:
         verdict = verdict_of(grounding, index)
-        return f"{text} ({verdict})" if verdict is not None else text
+        return f"{text} ({verdict})" if verdict not in (None, OK) else text
 
     start = len(grounding.verdicts) - len(previous) if grounding is not None else 0
     last = marked(previous[-1], start + len(previous) - 1) if previous else "none"
