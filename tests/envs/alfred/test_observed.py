@@ -15,7 +15,7 @@ def test_seen_objects_held_object_and_failed_actions_in_words(toy_library: Scene
     execute(env.state, MOVE_AHEAD)
     seen = read_observation(env.observation())
     counter = human_name("CounterTop")
-    assert f"{human_name('Apple')} on {counter}" in seen.objects and counter in seen.objects
+    assert f"{human_name('Apple')} on {counter}" in seen.objects and counter not in seen.objects
     assert seen.holding is None and not seen.failed
     assert env.step(PICKUP, CLASS_ID["Apple"]).success
     held = read_observation(env.observation())
@@ -23,7 +23,7 @@ def test_seen_objects_held_object_and_failed_actions_in_words(toy_library: Scene
     failed = read_observation(env.step(PICKUP, CLASS_ID["Mug"]).observation)
     assert failed.failed and failed.holding == human_name("Apple")
     execute(env.state, ROTATE_LEFT)
-    assert human_name("Fridge") in read_observation(env.observation()).objects
+    assert all(" on " in w for w in read_observation(env.observation()).objects)
 
 
 def test_only_the_symbolic_env_reads_observations_in_words() -> None:

@@ -1,7 +1,9 @@
 """The symbolic ALFRED observation in words, for a grounded describer
-(``EnvSpec.read_observation``): each seen object by its human name (the names of the plan's
-"Go to the X" templates), a movable one with the receptacle it is in or on; what the agent
-holds; whether the last action failed. Layout of the observation: :mod:`slhsp.envs.alfred.view`.
+(``EnvSpec.read_observation``): each seen movable object by its human name with the receptacle
+it is in or on (the names of the plan's "Go to the X" templates); what the agent holds; whether
+the last action failed. Furniture and appliances are left out: where a movable lies names its
+receptacle, and the appliances a task needs follow from the goal, while listing every one seen
+would triple the describer's input. Layout of the observation: :mod:`slhsp.envs.alfred.view`.
 """
 
 from __future__ import annotations
@@ -24,11 +26,11 @@ def read_observation(observation: np.ndarray) -> Observed:
         kind = int(row[CLASS]) - 1
         if kind < 0:
             continue
+        if not IS_MOVABLE[kind]:
+            continue
         name = human_name(CLASSES[kind])
         receptacle = int(row[RECEPTACLE]) - 1
-        if IS_MOVABLE[kind] and receptacle >= 0:
-            name = f"{name} on {human_name(CLASSES[receptacle])}"
-        words.append(name)
+        words.append(f"{name} on {human_name(CLASSES[receptacle])}" if receptacle >= 0 else name)
     return Observed(
         objects=tuple(dict.fromkeys(words)),
         holding=human_name(CLASSES[held]) if held >= 0 else None,
