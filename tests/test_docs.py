@@ -26,6 +26,8 @@ DOCUMENTS = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
 ORDER = ("data", "train", "evaluate", "sim", "experiment", "plot", "demo")
 SIZES = {"--episodes": "8", "--seeds": "1", "--workers": "1"}
 PRESETS = {"cpu", "paper", "babyai", "demo"}
+BEYOND = {"cpu-plus": ["prior.observation=true", "describer.grounded=true"]}
+"""Presets beyond the paper: trained as tiny with their own settings."""
 
 
 def documented_commands() -> list[tuple[str, list[str]]]:
@@ -55,13 +57,15 @@ def _expand(line: str) -> list[list[str]]:
 
 def scaled(words: list[str], trial: str) -> list[str]:
     """The command with tiny sizes, the tiny preset and the options a test run needs."""
-    out = []
+    out, extra = [], []
     for i, word in enumerate(words):
         previous = words[i - 1] if i else ""
         if previous in SIZES:
             word = SIZES[previous]
         elif previous in ("--config", "--preset") and word in PRESETS:
             word = "tiny"
+        elif previous == "--config" and word in BEYOND:
+            word, extra = "tiny", BEYOND[word]
         elif "..." in word:
             word = trial
         out.append(word)
@@ -73,7 +77,7 @@ def scaled(words: list[str], trial: str) -> list[str]:
     if verb == "evaluate":
         out += ["--no-progress"]
     if verb == "train":
-        out += ["trainer.num_threads=1", "trainer.progress=false"]
+        out += ["trainer.num_threads=1", "trainer.progress=false", *extra]
     if verb == "experiment":
         out += ["--limit", "2", "--workers", "1", "--no-progress"]
     return out

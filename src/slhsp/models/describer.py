@@ -5,8 +5,8 @@ the target is the next instruction in its plan form (``Subtask.plan_text``: ALFR
 becomes "Go to the X"), or the end-of-plan token ``<eop>`` after the last one.
 
 Beyond the paper, a grounded describer (``describer.grounded``) also reads a
-:class:`~slhsp.envs.grounding.Grounding`: each earlier instruction is marked with how it ended
-("(failed)", "(timeout)"; one that ended well is not marked), and a summary of what the agent holds and has seen follows.
+:class:`~slhsp.envs.grounding.Grounding`: an earlier instruction that did not end well is marked
+"(failed)" or "(timeout)", and a summary of what the agent holds and has seen follows.
 
 By default a small T5 (``transformers.T5ForConditionalGeneration``) is trained from scratch,
 sized by the describer section of the config, with the run's tokenizer (``data/text.py``).

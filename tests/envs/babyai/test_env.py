@@ -135,3 +135,19 @@ def test_instances_are_cheap() -> None:
     start = time.perf_counter()
     envs = [BabyAIEnv() for _ in range(2000)]
     assert time.perf_counter() - start < 0.5 and len(envs) == 2000
+
+
+def test_observation_in_words_names_the_objects_in_view_and_the_carried_one(
+    boss_demos: DemoSet,
+) -> None:
+    from slhsp.envs.babyai.observation import read_observation
+
+    episode = boss_demos.episodes[0]
+    env = BabyAIEnv()
+    first = read_observation(env.reset(episode))
+    assert first.holding is None and not first.failed
+    assert all(w.split()[-1] in ("key", "ball", "box", "door") for w in first.objects)
+    held = [read_observation(o).holding for o in episode.observations]
+    assert any(h is not None for h in held)  # BossLevel demonstrations pick things up
+    seen = {w for o in episode.observations for w in read_observation(o).objects}
+    assert seen and all(len(w.split()) == 2 for w in seen)

@@ -1,4 +1,5 @@
-"""The BabyAI observation as a categorical array, and a short text description of the state.
+"""The BabyAI observation as a categorical array, a short text description of the state, and the
+observation in words for a grounded describer (``read_observation``).
 
 Layout ([50, 3] uint8, one row per cell, columns = (object type, colour, state)):
 
@@ -17,10 +18,11 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 import numpy as np
-from minigrid.core.constants import COLOR_TO_IDX, OBJECT_TO_IDX
+from minigrid.core.constants import COLOR_TO_IDX, IDX_TO_COLOR, IDX_TO_OBJECT, OBJECT_TO_IDX
 from minigrid.minigrid_env import MiniGridEnv
 
 from slhsp.envs.base import ObservationSpec
+from slhsp.envs.grounding import Observed
 
 VIEW_SIZE = 7
 AGENT_ROW = VIEW_SIZE * VIEW_SIZE
@@ -47,6 +49,26 @@ def encode_observation(observation: Mapping[str, object]) -> np.ndarray:
         int(observation["direction"]),
     )
     return encoded
+
+
+CARRIED_ROW = (VIEW_SIZE - 1) * VIEW_SIZE + VIEW_SIZE // 2
+"""The view cell under the agent: it shows the carried object."""
+OBJECT_WORDS = frozenset({"key", "ball", "box", "door"})
+
+
+def read_observation(observation: np.ndarray) -> Observed:
+    """The objects in view ("red ball", "blue door"), the carried one; BabyAI reports no failed
+    action, so none is."""
+    rows = np.asarray(observation)
+
+    def word(row: np.ndarray) -> str | None:
+        kind = IDX_TO_OBJECT[int(row[0])]
+        return f"{IDX_TO_COLOR[int(row[1])]} {kind}" if kind in OBJECT_WORDS else None
+
+    seen = [word(rows[i]) for i in range(AGENT_ROW) if i != CARRIED_ROW]
+    return Observed(
+        tuple(dict.fromkeys(w for w in seen if w)), word(rows[CARRIED_ROW]), failed=False
+    )
 
 
 def describe_state(env: MiniGridEnv) -> str:

@@ -82,7 +82,7 @@ def _render(*args: Any) -> None:
 
 def _spec() -> EnvSpec:
     from slhsp.envs.babyai.env import ACTION_SPACE
-    from slhsp.envs.babyai.observation import OBSERVATION_SPEC
+    from slhsp.envs.babyai.observation import OBSERVATION_SPEC, read_observation
 
     return EnvSpec(
         name="babyai",
@@ -97,6 +97,7 @@ def _spec() -> EnvSpec:
         store_name=_store_name,
         data_settings=BabyAIData().settings(),
         render=_render,
+        read_observation=read_observation,
     )
 
 
