@@ -7,15 +7,18 @@ actions. Goals:
   navigator of "+nav");
 - a class (``shortest_path``): any pose from which an instance is in reach by the rules of
   :mod:`slhsp.envs.alfred.view`;
-- instances (``path_to_instances``): poses from which one of the given objects is in reach; it
-  also says which one, so that the interaction that follows can act on it (the ``scene``
-  navigator). An object inside a closed container needs its outermost closed container in
-  reach, and itself in reach once that is opened (when some pose has both).
+- instances (``path_to_instances``): poses from which one of the given objects is in reach
+  (with one of its companions, where some pose has both); it also says which one, so that the
+  interaction that follows can act on it (the ``scene`` navigator).
+
+An object inside a closed container needs its outermost closed container in reach, and itself
+in reach once that is opened (when some pose has both).
 """
 
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
@@ -118,28 +121,32 @@ def shortest_path(state: State, class_ids: set[int]) -> list[int] | None:
 
 
 def path_to_instances(
-    state: State, objects: list[int], companions: dict[int, int] | None = None
-) -> tuple[list[int], int] | None:
-    """The shortest path to a pose from which one of ``objects`` can be acted on (and its
-    companion too where some pose allows both: a sink basin's faucet), and which one (the
-    first in ``objects`` order where several can); None when none can be reached."""
+    state: State, objects: list[int], companions: Mapping[int, Sequence[int]] | None = None
+) -> tuple[list[int], int, int | None] | None:
+    """The shortest path to a pose from which one of ``objects`` can be acted on (and one of
+    its companions too where some pose allows both: a sink basin's faucet, what the step after
+    acts on), which one (the first in ``objects`` order where several can) and that companion
+    (None: none in reach there); None when none can be reached."""
     if not objects:
         return None
-    masks = []
+    masks: list[np.ndarray] = []
+    together: list[list[tuple[int, np.ndarray]]] = []  # (companion, poses with both) per object
     for index in objects:
         mask = instance_poses(state, index)
-        companion = (companions or {}).get(index)
-        if companion is not None:
-            both = mask & instance_poses(state, companion)
-            mask = both if both.any() else mask
+        others = [(c, instance_poses(state, c)) for c in (companions or {}).get(index, ())]
+        both = [(c, mask & reach) for c, reach in others]
+        both = [(c, m) for c, m in both if m.any()]
+        if both:
+            mask = np.logical_or.reduce([m for _, m in both])
         masks.append(mask)
+        together.append(both)
     found = _search(state, np.logical_or.reduce(masks))
     if found is None:
         return None
     actions, (cell, rotation, h) = found
-    chosen = next(index for index, mask in zip(objects, masks, strict=True)
-                  if mask[cell, rotation, h])  # fmt: skip
-    return actions, chosen
+    k = next(k for k, mask in enumerate(masks) if mask[cell, rotation, h])
+    companion = next((c for c, m in together[k] if m[cell, rotation, h]), None)
+    return actions, objects[k], companion
 
 
 def path_to_each_class(state: State, groups: list[list[int]]) -> tuple[list[int], list[int]] | None:

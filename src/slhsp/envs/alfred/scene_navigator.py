@@ -2,24 +2,49 @@
 the planned instructions only (never the expert's trajectory).
 
 For "Go to the X" followed by a planned instruction, it reads what that instruction acts on
-(:mod:`slhsp.envs.alfred.mentions`), picks the instances it may mean (not carried, not yet
-moved by the agent; in or on an X, or a place the instruction names, where there are such; in
-sight rather than shut away; for a put, the receptacle where the agent already placed one of
-the same class), and goes by the shortest path to a pose from which one of them can be acted
-on: with a sink basin also its faucet, with a word of two meanings ("knife") an instance of
-each where some pose has both. The chosen objects (and the containers to open around them)
-become ``State.preferred``, so that the interaction that follows acts on them. Without a
-following instruction, or when it names nothing usable, it goes to an X with something on or
-in it in reach.
+and how (:mod:`slhsp.envs.alfred.mentions`: a pickup, put, slice, switch, heat / cool /
+clean), picks the instances it may mean and goes by the shortest path to a pose from which
+one of them can be acted on:
+
+- the instances: not carried; a cut whole means its pieces for a pickup; for a put, the
+  receptacle where the agent already placed one of the same class; movables not yet moved by
+  the agent for a pickup, moved ones for a put into them or a slice (the agent put them
+  there); in or on an X, else (a word's other meaning: "pan" for a pot) an instance of an
+  alternative class in or on an X, else in or on a place the instruction names, else in sight
+  rather than shut away; then those with a landmark the instruction names in reach from some
+  pose ("the knife next to the apple");
+- the pose: with a word of two meanings ("knife") where an instance of each is in reach, where
+  some pose has both; else where a companion is in reach too, where some pose allows: a sink
+  basin's faucet, a named landmark, and what the step after may act on at the same place (the
+  wholes to cut after a knife is picked up, what lies on a receptacle something is put on, the
+  objects beside a lamp switched on).
+
+The chosen objects, the containers to open around them and the object in hand (put down and
+taken back by a heat, cool or clean) become ``State.preferred``, so that the interactions that
+follow act on them. Without a following instruction, or when it names nothing usable, it goes
+to an X with something on or in it in reach.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from slhsp.envs.alfred.mentions import acted_on
-from slhsp.envs.alfred.navigator import path_to_each_class, path_to_instances, shortest_path
-from slhsp.envs.alfred.objects import CLASS_ID, CLASSES, IS_MOVABLE, SLICED_PARENT, SLICES
+from slhsp.envs.alfred.mentions import PICK, PUT, SLICE, SWITCH, Target, acted_on
+from slhsp.envs.alfred.navigator import (
+    instance_poses,
+    path_to_each_class,
+    path_to_instances,
+    shortest_path,
+)
+from slhsp.envs.alfred.objects import (
+    CLASS_ID,
+    CLASSES,
+    IS_MOVABLE,
+    IS_SLICEABLE,
+    KNIVES,
+    SLICED_PARENT,
+    SLICES,
+)
 from slhsp.envs.alfred.state import State
 
 
@@ -37,71 +62,176 @@ def scene_path(state: State, name: str, following: str | None) -> list[int] | No
     it in reach where possible)."""
     classes = target_classes(name)
     present = {CLASSES[c] for c in np.unique(state.classes[state.active])}
-    cut = {SLICED_PARENT[p] for p in present if p in SLICED_PARENT} - present
-    target = acted_on(following, present | cut, name) if following else None
+    cut = {SLICED_PARENT[p] for p in present if p in SLICED_PARENT}
+    held = CLASSES[int(state.classes[state.held])] if state.held >= 0 else None
+    target = acted_on(following, present | cut, name, held) if following else None
     candidates: list[int] = []
-    near = classes
     if target is not None:
-        near = {CLASS_ID[n] for n in target.near} or classes
-        # a whole that is sliced already means its pieces
-        wanted = {CLASS_ID[SLICES[n][0] if n in cut else n] for n in target.classes}
-        candidates = _candidates(state, wanted, near)
-    companions = {b: f for b, f in state.faucet_of.items() if b in candidates}
-    movable = bool(candidates) and bool(IS_MOVABLE[state.classes[candidates[0]]])
+        near = {CLASS_ID[n] for n in target.near}
+        # a whole that is cut already (or a piece of it, where the words say so) means a piece
+        pieces = target.pieces or target.kind == PICK
+        wanted = {_piece_or_whole(n, present, pieces) for n in target.classes}
+        also = [_piece_or_whole(n, present, pieces) for n in target.also]
+        candidates = _candidates(state, wanted, classes, near, also, target.kind)
+    if target is not None and target.beside and len(candidates) > 1:
+        # the instances by the landmarks the words name ("the knife next to the apple")
+        candidates = _beside_landmarks(state, candidates, target.beside) or candidates
     kinds = sorted({int(state.classes[i]) for i in candidates})
     if len(kinds) > 1:  # an ambiguous word: where an instance of each class is in reach
         groups = [[i for i in candidates if state.classes[i] == k] for k in kinds]
         both = path_to_each_class(state, groups)
         if both is not None:
             path, chosen = both
-            state.preferred = tuple(chosen + _containers(state, chosen))
+            _mark(state, chosen)
             return path
-    if not candidates or (movable and not _any_within(state, candidates, classes | near)):
-        candidates = _candidates(state, classes, classes)
+    if candidates:
+        assert target is not None
+        companions = _companions(state, candidates, target)
+    else:
+        candidates = _candidates(state, classes, classes, classes, [], PICK)
         companions = _contents_in_reach(state, candidates)
     found = path_to_instances(state, candidates, companions)
     if found is None:
         return shortest_path(state, classes)
-    path, chosen = found
-    picked = [chosen] + ([companions[chosen]] if chosen in companions else [])
-    state.preferred = tuple(picked + _containers(state, picked))
+    path, chosen, companion = found
+    _mark(state, [chosen] + ([companion] if companion is not None else []))
     return path
 
 
-def _candidates(state: State, class_ids: set[int], near_classes: set[int]) -> list[int]:
-    """Instances of ``class_ids`` the next interaction may act on: not carried, preferring
-    those not yet moved by the agent and (for movables) those in or on a ``near_classes``,
-    else those not inside a closed container."""
+def _companions(state: State, candidates: list[int], target: Target) -> dict[int, list[int]]:
+    """What to have in reach with each candidate where a pose allows: a sink basin's faucet;
+    the landmarks the instruction names ("the knife next to the apple"); and what the step
+    after may act on at the same place (which a navigator told of one step only cannot know):
+    the wholes to cut with a knife picked up, the movables in or on a receptacle to put
+    something in or on (a container put down is then filled), the objects beside a lamp to
+    switch on."""
+    hidden, carried = state.masks()
+    free = state.active & ~carried
+    movable = free & IS_MOVABLE[state.classes]
+    landmarks = np.flatnonzero(free & np.isin(state.classes, [CLASS_ID[n] for n in target.beside]))
+    kind = target.kind
+    found: dict[int, list[int]] = {}
+    for index in candidates:
+        cls = CLASSES[int(state.classes[index])]
+        others: np.ndarray | list[int] = []
+        if index in state.faucet_of:
+            others = [state.faucet_of[index]]
+        elif kind in (PICK, SLICE) and landmarks.size:
+            others = [i for i in landmarks if not _encloses(state, int(i), index)]
+        elif kind == PICK and cls in KNIVES:
+            others = np.flatnonzero(free & IS_SLICEABLE[state.classes])
+        elif kind == PUT and state.held >= 0:
+            others = np.flatnonzero(movable & (state.parent == index))
+        elif kind == SWITCH:
+            others = np.flatnonzero(movable & ~hidden)
+        others = [int(i) for i in others if i != index and i != state.held]
+        if others:
+            found[index] = others
+    return found
+
+
+def _beside_landmarks(state: State, candidates: list[int], beside: frozenset[str]) -> list[int]:
+    """The candidates that some pose has in reach together with an object of a ``beside``
+    class (not one they are in or on)."""
     _, carried = state.masks()
-    wanted = np.isin(state.classes, sorted(class_ids)) & state.active
-    found = [i for i in np.flatnonzero(wanted) if not carried[i]]
-    if found and state.held >= 0 and not IS_MOVABLE[state.classes[found[0]]]:
+    wanted = np.isin(state.classes, [CLASS_ID[n] for n in beside]) & state.active & ~carried
+    landmarks = [int(i) for i in np.flatnonzero(wanted)]
+    reach = {i: instance_poses(state, i) for i in landmarks}
+    return [
+        index
+        for index in candidates
+        if any((instance_poses(state, index) & reach[i]).any()
+               for i in landmarks if not _encloses(state, i, index))
+    ]  # fmt: skip
+
+
+def _encloses(state: State, outer: int, index: int) -> bool:
+    """Whether ``index`` is in or on ``outer`` (at any depth)."""
+    parent = int(state.parent[index])
+    while parent >= 0:
+        if parent == outer:
+            return True
+        parent = int(state.parent[parent])
+    return False
+
+
+def _mark(state: State, picked: list[int]) -> None:
+    """Make ``picked``, the containers to open around them and the object in hand (which the
+    step puts down and may take back: a heat, cool or clean) the ones the next interactions
+    act on."""
+    held = [state.held] if state.held >= 0 else []
+    state.preferred = tuple(picked + _containers(state, picked) + held)
+
+
+def _piece_or_whole(name: str, present: set[str], pieces: bool) -> int:
+    """The class id meant by ``name``: its pieces where it has been cut and no whole is left,
+    or where ``pieces`` and there are pieces; else the class itself."""
+    piece = SLICES[name][0] if name in SLICES else None
+    if piece is not None and piece in present and (pieces or name not in present):
+        return CLASS_ID[piece]
+    return CLASS_ID[name]
+
+
+def _candidates(
+    state: State,
+    class_ids: set[int],
+    destination: set[int],
+    near: set[int],
+    also: list[int],
+    kind: str,
+) -> list[int]:
+    """Instances of ``class_ids`` the next interaction (of ``kind``) may act on: not carried;
+    for a put, the receptacle where the agent already placed one of the same class; for
+    movables those the agent moved (for a put into them or a slice: it put them there) or
+    not (for a pickup: not one it placed already), in or on a ``destination`` (else an
+    instance of the first of ``also`` that is, unless they are pieces), else in or on a
+    ``near``, else not inside a closed container."""
+    found = _instances(state, class_ids)
+    if not found:
+        return found
+    if state.held >= 0 and not IS_MOVABLE[state.classes[found[0]]]:
         # a put: where the agent already placed one of the same class (a second object joins
         # the first)
         same = int(state.classes[state.held])
         placed = {int(state.parent[i]) for i in np.flatnonzero(
             (state.classes == same) & state.moved & state.active) if i != state.held}  # fmt: skip
-        found = [i for i in found if i in placed] or found
-    if found and IS_MOVABLE[state.classes[found[0]]]:
-        fresh = [i for i in found if not state.moved[i]]
-        found = fresh or found
-        inside = [i for i in found if _within(state, int(i), near_classes)]
-        hidden, _ = state.masks()
-        # in a place the instruction names; else in sight rather than shut away
-        found = inside or [i for i in found if not hidden[i]] or found
-    return [int(i) for i in found]
+        return [i for i in found if i in placed] or found
+    if not IS_MOVABLE[state.classes[found[0]]]:
+        return found
+    moved = kind in (PUT, SLICE) and state.held >= 0
+    found = [i for i in found if bool(state.moved[i]) == moved] or found
+    at_destination = [i for i in found if _within(state, i, destination)]
+    if at_destination:
+        return at_destination
+    cut_here = any(CLASSES[int(state.classes[i])] in SLICED_PARENT for i in found)
+    for other in [] if cut_here else also:  # not for pieces: the agent cut them to take one
+        instead = _instances(state, {other})
+        instead = [i for i in instead if not state.moved[i]] or instead
+        instead = [i for i in instead if _within(state, i, destination)]
+        if instead:
+            return instead
+    hidden, _ = state.masks()
+    # in a place the instruction names; else in sight rather than shut away
+    return (
+        [i for i in found if _within(state, i, near)]
+        or [i for i in found if not hidden[i]]
+        or found
+    )
 
 
-def _any_within(state: State, objects: list[int], classes: set[int]) -> bool:
-    return any(_within(state, index, classes) for index in objects)
+def _instances(state: State, class_ids: set[int]) -> list[int]:
+    """Active, not carried objects of ``class_ids``."""
+    _, carried = state.masks()
+    wanted = np.isin(state.classes, sorted(class_ids)) & state.active
+    return [int(i) for i in np.flatnonzero(wanted) if not carried[i]]
 
 
-def _contents_in_reach(state: State, receptacles: list[int]) -> dict[int, int]:
-    """A movable object on or in each receptacle that has one (to be in reach together)."""
-    found: dict[int, int] = {}
+def _contents_in_reach(state: State, receptacles: list[int]) -> dict[int, list[int]]:
+    """The movable objects on or in each receptacle that has some (one to be in reach too)."""
+    found: dict[int, list[int]] = {}
     for index in np.flatnonzero(state.active & np.isin(state.parent, receptacles)):
         if IS_MOVABLE[state.classes[index]]:
-            found.setdefault(int(state.parent[index]), int(index))
+            found.setdefault(int(state.parent[index]), []).append(int(index))
     return found
 
 
