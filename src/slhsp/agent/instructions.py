@@ -68,7 +68,8 @@ def subtask_texts(
         for j in range(len(e.subtasks))
     ]
     contexts: list[Grounding | None] = [None] * len(queries)
-    if describer.grounded:
+    grounded = bool(getattr(describer, "grounded", False))
+    if grounded:
         read = describer.observation_reader
         contexts = [g for e in episodes for g in expert_groundings(e, read)[: len(e.subtasks)]]
     written: list[str | None] = [None] * len(queries)
@@ -79,10 +80,12 @@ def subtask_texts(
     )
     for start in range(0, len(order), batch_size):
         chunk = order[start : start + batch_size]
-        texts = describer.next_instructions(
-            [queries[q][0] for q in chunk], [queries[q][1] for q in chunk],
-            groundings=[contexts[q] for q in chunk],
-        )  # fmt: skip
+        goals, previous = [queries[q][0] for q in chunk], [queries[q][1] for q in chunk]
+        texts = (
+            describer.next_instructions(goals, previous, groundings=[contexts[q] for q in chunk])
+            if grounded
+            else describer.next_instructions(goals, previous)
+        )
         for q, text in zip(chunk, texts, strict=True):
             written[q] = text
     texts: list[list[str | None]] = []

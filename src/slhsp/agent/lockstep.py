@@ -47,6 +47,47 @@ from slhsp.envs.base import ActionSpace, ObservationSpec
 from slhsp.envs.grounding import GroundingMemory
 
 
+def grounding_memories(planner: Planner, count: int) -> list[GroundingMemory] | None:
+    """One memory per episode for a grounded planner (None: it reads no grounding)."""
+    if not getattr(planner, "grounded", False):
+        return None
+    return [GroundingMemory(planner.observation_reader) for _ in range(count)]
+
+
+def observe_all(state: AgentState, observations: Sequence[np.ndarray | None] | np.ndarray) -> None:
+    """Read the running episodes' current observations into their grounding memories (each
+    once; ``act`` does it, and a caller that plans before acting calls it first)."""
+    if state.grounding is None:
+        return
+    for i in state.running:
+        if observations[i] is not None:
+            state.grounding[i].note(np.asarray(observations[i]), int(state.steps[i]))
+
+
+def close_cut_subtask(state: AgentState, episode: int) -> None:
+    """Give a verdict to a subtask the caller cut short by forcing a new instruction."""
+    if state.grounding is None or state.instructions[episode] is None:
+        return
+    memory = state.grounding[episode]
+    if memory.ended is None and len(memory.verdicts) < len(state.plans[episode]):
+        memory.end_subtask(timed_out=False, observed=True)
+
+
+def condition_pending(controller: Controller, state: AgentState, observations: Tensor) -> None:
+    """Condition the controller rows whose episode has a new instruction, with the current
+    observations [R, *obs] of all rows."""
+    chosen = [row for row, i in enumerate(state.rows) if state.unconditioned[i]]
+    if not chosen:
+        return
+    episodes = [state.rows[row] for row in chosen]
+    which = torch.as_tensor(chosen, device=observations.device)
+    controller.condition(
+        state.controller, which, [state.goals[i] for i in episodes],
+        [state.instructions[i] or "" for i in episodes], observations[which],
+    )  # fmt: skip
+    state.unconditioned[episodes] = False
+
+
 class LockstepAgent:
     """Batched inference composed of a planner, a controller and a terminator."""
 
@@ -96,9 +137,7 @@ class LockstepAgent:
                 self._condition(state, list(range(len(goals))))
         if not state.low_level:
             assert self.planner is not None
-            if getattr(self.planner, "grounded", False):
-                read = self.planner.observation_reader
-                state.grounding = [GroundingMemory(read) for _ in state.goals]
+            state.grounding = grounding_memories(self.planner, len(state.goals))
             ahead = self.planner.plan_ahead(state.goals, state.plans)
             state.planned = ahead if ahead is not None else [list(p) for p in state.plans]
         return state
@@ -161,7 +200,7 @@ class LockstepAgent:
         count = len(state.goals)
         if len(observations) != count:
             raise ValueError(f"{len(observations)} observations for {count} episodes")
-        self.observe(state, observations)
+        observe_all(state, observations)
         if not state.low_level:
             self.plan(state)
         self._compact(state)
@@ -177,7 +216,7 @@ class LockstepAgent:
         with torch.inference_mode():
             obs = observation_tensor(observations, rows, self.observation, self.device)[:, None]
             positions = torch.as_tensor(state.steps[rows], device=self.device)[:, None]
-            self._condition_pending(state, obs[:, 0])
+            condition_pending(self.controller, state, obs[:, 0])
             chosen, chosen_args, forced = self._decide(
                 state, obs, positions, forced_actions, forced_arguments
             )
@@ -203,16 +242,7 @@ class LockstepAgent:
                     state.finish(int(i), STOP_ACTION)
         return actions, arguments
 
-    def observe(
-        self, state: AgentState, observations: Sequence[np.ndarray | None] | np.ndarray
-    ) -> None:
-        """Read the current observations into a grounded planner's memory (each once; ``act``
-        does it too, a caller that plans before acting calls it first)."""
-        if state.grounding is None:
-            return
-        for i in state.running:
-            if observations[i] is not None:
-                state.grounding[i].note(np.asarray(observations[i]), int(state.steps[i]))
+    observe = staticmethod(observe_all)
 
     def _decide(
         self,
@@ -263,10 +293,7 @@ class LockstepAgent:
         if state.instructions[episode] is not None and state.subtask_steps[episode] == 0:
             state.plans[episode][-1] = text
         else:
-            if state.grounding is not None and state.instructions[episode] is not None:
-                memory = state.grounding[episode]
-                if memory.ended is None and len(memory.verdicts) < len(state.plans[episode]):
-                    memory.end_subtask(timed_out=False, observed=True)  # cut short by the caller
+            close_cut_subtask(state, episode)
             state.plans[episode].append(text)
         state.instructions[episode] = text
         state.needs_instruction[episode] = False
@@ -311,17 +338,3 @@ class LockstepAgent:
         """Condition the controller of these episodes on their current instructions at their
         next step (which brings the observation the instruction starts at)."""
         state.unconditioned[list(episodes)] = True
-
-    def _condition_pending(self, state: AgentState, observations: Tensor) -> None:
-        """Give the controller the new instructions of the rows that have one, with the
-        current observations [R, *obs] of all rows."""
-        chosen = [row for row, i in enumerate(state.rows) if state.unconditioned[i]]
-        if not chosen:
-            return
-        episodes = [state.rows[row] for row in chosen]
-        which = torch.as_tensor(chosen, device=self.device)
-        self.controller.condition(
-            state.controller, which, [state.goals[i] for i in episodes],
-            [state.instructions[i] or "" for i in episodes], observations[which],
-        )  # fmt: skip
-        state.unconditioned[episodes] = False

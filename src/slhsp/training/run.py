@@ -114,15 +114,17 @@ def environment_spaces(env: str) -> Spaces:
     return Spaces(spec.observation, spec.action)
 
 
-def observation_reader(env: str) -> ObservationReader | None:
+def observation_reader(env: str, observation: ObservationSpec) -> ObservationReader | None:
     """The environment's observation in words (``EnvSpec.read_observation``), for a grounded
-    describer; None where it has none."""
+    describer; None where it has none, or where the run's observations are not the
+    environment's own (synthetic or feature episodes)."""
     from slhsp.registry import find_env
 
     try:
-        return find_env(env).read_observation
+        spec = find_env(env)
     except ValueError:
         return None
+    return spec.read_observation if spec.observation == observation else None
 
 
 def write_json(path: Path, value: Any) -> None:
@@ -274,7 +276,8 @@ def load_models(
         load_weights(model, weights)
         loaded[stage] = model.to(device).eval()
     if loaded["describer"] is not None:
-        loaded["describer"].observation_reader = observation_reader(config.data.env)
+        reader = observation_reader(config.data.env, spaces.observation)
+        loaded["describer"].observation_reader = reader
     threshold = boundary_threshold(run_dir) if (run_dir / BOUNDARY).is_file() else 0.5
     return RunModels(config, spaces, tokenizer, **loaded, boundary_threshold=threshold)
 

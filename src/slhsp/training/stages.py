@@ -823,7 +823,7 @@ def describer_job(run: Run) -> StageJob:
         raise RunError("the ann subset is empty: raise data.ann_percent")
     seed_initialisation(run, "describer")
     describer = Describer.build(cfg.describer, run.tokenizer)
-    describer.observation_reader = observation_reader(cfg.data.env)
+    describer.observation_reader = observation_reader(cfg.data.env, run.spaces.observation)
     examples = describer_examples(describer, annotated, cfg.describer.retry_fraction, cfg.seed)
 
     def collate(items: list[DescriberExample]) -> dict[str, torch.Tensor]:
