@@ -20,6 +20,7 @@ from slhsp.agent.policy import (
     SUBTASK_DONE,
     Prefix,
 )
+from slhsp.config import AgentConfig
 from slhsp.data.episode import Episode
 from slhsp.envs.grounding import TIMEOUT, VERDICTS, Grounding, Observed
 from slhsp.evaluation.online import run_tasks
@@ -32,6 +33,9 @@ EPISODES = synthetic_episodes(12, seed=1)
 
 class OracleDescriber:
     """Writes the true plan of each goal (the agent's mechanics, whatever the describer learned)."""
+
+    grounded = False
+    observation_reader = None
 
     def __init__(self, episodes: list[Episode]) -> None:
         self.plans = {e.goal: [s.plan_text or "" for s in e.subtasks] for e in episodes}
@@ -270,20 +274,53 @@ class GroundedOracle(OracleDescriber):
 
     grounded = True
 
-    def __init__(self, episodes: list[Episode]) -> None:
+    def __init__(self, episodes: list[Episode], repeat: bool = False) -> None:
         super().__init__(episodes)
         self.read: list[tuple[int, Grounding]] = []
-        self.observation_reader = self.read_observation
+        self.avoided: list[str | None] = []
+        self.repeat = repeat  # write the last instruction again instead of the plan's next
+        self.observation_reader = self.read_observation  # type: ignore[assignment]
 
     @staticmethod
     def read_observation(observation: np.ndarray) -> Observed:
         return Observed((f"cell{int(np.asarray(observation).sum()) % 5}",), None, False)
 
     def next_instructions(  # type: ignore[override]
-        self, goals: list[str], previous: list[list[str]], groundings: list[Grounding]
+        self,
+        goals: list[str],
+        previous: list[list[str]],
+        groundings: list[Grounding],
+        avoid: list[str | None] | None = None,
     ) -> list[str | None]:
         self.read += [(len(p), g) for p, g in zip(previous, groundings, strict=True)]
+        self.avoided += avoid if avoid is not None else [None] * len(goals)
+        if self.repeat:
+            avoid = avoid or [None] * len(goals)
+            written = [
+                p[-1] if p else self.plans[g][0] for g, p in zip(goals, previous, strict=True)
+            ]
+            return [None if t == a else t for t, a in zip(written, avoid, strict=True)]
         return super().next_instructions(goals, previous)
+
+
+@pytest.mark.parametrize("repeat_after_ok", [False, True])
+def test_an_instruction_that_ended_ok_is_not_written_again_unless_allowed(
+    synthetic_run: Path, repeat_after_ok: bool
+) -> None:
+    config = AgentConfig(repeat_after_ok=repeat_after_ok, max_subtasks=6)
+    loaded = HierarchicalAgent.load(synthetic_run, config=config)
+    oracle = GroundedOracle(EPISODES, repeat=True)
+    loaded.planner = DescriberPlanner(oracle, 6, repeat_after_ok)  # type: ignore[arg-type]
+    results = run_tasks(loaded, [SyntheticEnv() for _ in EPISODES], EPISODES)
+    pairs = [(done, g, a) for (done, g), a in zip(oracle.read, oracle.avoided, strict=True)]
+    asked = [a for done, g, a in pairs if done and g.verdicts[-1] == "ok"]
+    assert asked and all(a is not None for a in asked) != repeat_after_ok
+    assert all(a is None for done, g, a in pairs if not done or g.verdicts[-1] != "ok")
+    lengths = [len(r.instructions) for r in results]
+    if repeat_after_ok:  # a finished step written again and again: the plan is cut
+        assert max(lengths) == 6
+    else:
+        assert sum(lengths) < 6 * len(results)
 
 
 def test_a_grounded_describer_plans_in_closed_loop_from_what_the_agent_saw(

@@ -194,6 +194,12 @@ class AgentConfig(_Section):
     )
     max_subtask_steps: int = Field(60, ge=1, description="steps before a subtask is abandoned")
     max_subtasks: int = Field(25, ge=1, description="instructions before the plan is cut")
+    # not in the paper (grounded describers only): an instruction that has just ended ok is not
+    # written again, its best other beam candidate is (2 of ALFRED train's 120,253 consecutive
+    # plan-text pairs repeat; a describer that repeats a finished step loops until max_subtasks)
+    repeat_after_ok: bool = Field(
+        False, description="grounded describer: may write again an instruction that ended ok"
+    )
 
 
 class Config(_Section):

@@ -48,8 +48,7 @@ def test_input_joins_goal_step_last_and_earlier_instructions() -> None:
 def test_grounded_input_marks_each_instruction_and_adds_the_summary() -> None:
     grounding = Grounding(("ok", "failed"), ("apple on counter", "fridge"), "mug")
     assert describer_input("g", ["a", "b"], grounding=grounding) == (
-        "goal: g step: 3 last: b (failed) earlier: a "
-        "holding: mug seen: apple on counter , fridge"
+        "goal: g step: 3 last: b (failed) earlier: a holding: mug seen: apple on counter , fridge"
     )
     # dropped instructions keep the verdicts of the ones left in line
     assert describer_input("g", ["b"], dropped=1, grounding=grounding).startswith(
@@ -74,6 +73,19 @@ def test_grounded_describer_learns_to_retry_a_failed_instruction() -> None:
         ["heat an apple"] * 2, [PLAN[:1]] * 2, groundings=[done, failed]
     )
     assert written == [PLAN[1], PLAN[0]]
+
+
+def test_a_text_to_avoid_gives_the_next_best_candidate_instead() -> None:
+    describer = _describer()
+    inputs = [describer.input_ids("heat an apple", PLAN[:1])]
+    fit(describer, inputs, [describer.target_ids(PLAN[1])], steps=200)
+    describer.eval()
+    assert describer.next_instructions(["heat an apple"], [PLAN[:1]]) == [PLAN[1]]
+    other = describer.next_instructions(
+        ["heat an apple", "heat an apple"], [PLAN[:1], PLAN[:1]], avoid=[PLAN[1], PLAN[2]]
+    )
+    assert other[0] != PLAN[1]  # another candidate, or the end of the plan
+    assert other[1] == PLAN[1]  # a text it did not write is no reason to change
 
 
 def test_long_inputs_drop_the_oldest_instructions_first() -> None:

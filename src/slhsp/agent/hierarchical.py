@@ -53,7 +53,7 @@ class HierarchicalAgent(LockstepAgent):
         generator = torch.Generator(device=device).manual_seed(seed)
         chosen = config.boundary_threshold
         super().__init__(
-            DescriberPlanner(models.describer, config.max_subtasks)
+            DescriberPlanner(models.describer, config.max_subtasks, config.repeat_after_ok)
             if models.describer is not None
             else None,
             SkillController(models, texts, config.sample_skill, generator),

@@ -10,7 +10,7 @@ from collections.abc import Sequence
 
 from slhsp.agent.parts import Planner
 from slhsp.agent.policy import END_OF_PLAN, MAX_SUBTASKS, AgentState
-from slhsp.envs.grounding import Grounding
+from slhsp.envs.grounding import OK, Grounding, verdict_of
 from slhsp.models.describer import Describer
 
 PLAN_BATCH = 256
@@ -24,11 +24,14 @@ class DescriberPlanner:
 
     stepwise = True
 
-    def __init__(self, describer: Describer, max_subtasks: int) -> None:
+    def __init__(
+        self, describer: Describer, max_subtasks: int, repeat_after_ok: bool = False
+    ) -> None:
         self.describer = describer
         self.max_subtasks = max_subtasks
-        self.grounded = bool(getattr(describer, "grounded", False))
-        self.observation_reader = getattr(describer, "observation_reader", None)
+        self.repeat_after_ok = repeat_after_ok
+        self.grounded = describer.grounded
+        self.observation_reader = describer.observation_reader
 
     def plan_ahead(
         self, goals: Sequence[str], plans: Sequence[Sequence[str]]
@@ -62,10 +65,14 @@ class DescriberPlanner:
         plans: Sequence[Sequence[str]],
         groundings: Sequence[Grounding] | None = None,
     ) -> list[str | None]:
-        """The describer's next instruction of each episode (from its grounding, if grounded)."""
+        """The describer's next instruction of each episode (from its grounding, if grounded;
+        unless ``repeat_after_ok``, never the last instruction again when it ended ok)."""
         if self.grounded:
+            avoid = None
+            if not self.repeat_after_ok and groundings is not None:
+                avoid = [_ended_ok(p, g) for p, g in zip(plans, groundings, strict=True)]
             return self.describer.next_instructions(
-                list(goals), [list(p) for p in plans], groundings=groundings
+                list(goals), [list(p) for p in plans], groundings=groundings, avoid=avoid
             )
         return self.describer.next_instructions(list(goals), [list(p) for p in plans])
 
@@ -124,6 +131,11 @@ def assign_instructions(state: AgentState, planner: Planner, max_subtasks: int) 
             state.subtask_steps[i] = 0
             fresh.append(i)
     return fresh
+
+
+def _ended_ok(plan: Sequence[str], grounding: Grounding) -> str | None:
+    """The last instruction of ``plan`` when it ended ok, else None."""
+    return plan[-1] if plan and verdict_of(grounding, len(plan) - 1) == OK else None
 
 
 def _next_known(state: AgentState, i: int) -> bool:

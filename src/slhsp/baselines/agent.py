@@ -179,7 +179,7 @@ def baseline_agent(
     planner = (
         GoalPlanner()
         if flat
-        else DescriberPlanner(models.describer, config.max_subtasks)
+        else DescriberPlanner(models.describer, config.max_subtasks, config.repeat_after_ok)
         if models.describer is not None
         else None
     )

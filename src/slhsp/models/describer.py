@@ -39,6 +39,8 @@ from slhsp.envs.grounding import OK, Grounding, ObservationReader, grounding_tex
 from slhsp.models.loss import LossOutput
 
 IGNORE = -100
+ALTERNATIVES = 4
+"""Beam candidates searched when the describer's first choice is a text it must not write."""
 
 
 def describer_input(
@@ -217,21 +219,38 @@ class Describer(nn.Module):
         previous: Sequence[Sequence[str]],
         sample: bool = False,
         groundings: Sequence[Grounding | None] | None = None,
+        avoid: Sequence[str | None] | None = None,
     ) -> list[str | None]:
         """The next instruction of each episode (greedy unless ``sample``); None = end of plan.
         A grounded describer also reads each episode's grounding (none given: every earlier
-        instruction ``ok``, nothing seen)."""
+        instruction ``ok``, nothing seen). Where ``avoid`` names a text and the describer
+        writes exactly it, the best of its other beam candidates is taken instead (the end of
+        the plan when every candidate is that text)."""
         if not goals:
             return []
-        device = next(self.model.parameters()).device
         contexts = list(groundings) if groundings is not None else [None] * len(goals)
-        batch = self.collate_texts(
-            [self.input_ids(g, p, c) for g, p, c in zip(goals, previous, contexts, strict=True)]
-        )
+        inputs = [
+            self.input_ids(g, p, c) for g, p, c in zip(goals, previous, contexts, strict=True)
+        ]
+        texts = self._generate(inputs, sample)
+        avoided = avoid if avoid is not None else [None] * len(goals)
+        again = [i for i, (t, a) in enumerate(zip(texts, avoided, strict=True)) if a and t == a]
+        if again:
+            beams = self._generate([inputs[i] for i in again], False, ALTERNATIVES)
+            for k, i in enumerate(again):
+                candidates = beams[k * ALTERNATIVES : (k + 1) * ALTERNATIVES]
+                texts[i] = next((t for t in candidates if t != avoided[i]), None)
+        return texts
+
+    def _generate(self, inputs: list[list[int]], sample: bool, beams: int = 1) -> list[str | None]:
+        """``beams`` candidate texts per input, best first (greedy when 1, unless ``sample``)."""
+        device = next(self.model.parameters()).device
+        batch = self.collate_texts(inputs)
         generation = GenerationConfig(
             max_new_tokens=self.max_new_tokens,
             do_sample=sample,
-            num_beams=1,
+            num_beams=beams,
+            num_return_sequences=beams,
             decoder_start_token_id=self.model.config.decoder_start_token_id,
             eos_token_id=[self.eos_id, self.end_id],
             pad_token_id=self.pad_id,
