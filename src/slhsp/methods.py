@@ -48,6 +48,12 @@ class Method:
     """The offline instruction sources it accepts."""
     output_files: Mapping[str, str] = field(default_factory=dict)
     """Stages without weights -> the file each writes in the run folder."""
+    stage_files: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
+    """Stage -> the files or folders it writes in the run folder beside its own folder."""
+    reads: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
+    """Stage -> the config sections (or dotted keys) its results depend on besides the data,
+    seed and tokenizer, upstream stages' included (empty: ``slhsp train --reuse-from`` is not
+    offered)."""
 
     def __post_init__(self) -> None:
         for table in (self.training_stages, self.inference_stages):
@@ -57,6 +63,8 @@ class Method:
             for part, stages in table.items():
                 if set(stages) - set(self.stages):
                     raise ValueError(f"method {self.name!r}: part {part} names unknown stages")
+        if self.reads and set(self.reads) != set(self.stages):
+            raise ValueError(f"method {self.name!r}: `reads` must name every stage")
 
     def check_stages(self, stages: Sequence[str]) -> tuple[str, ...]:
         """``stages`` in pipeline order, or a ValueError naming the unknown ones."""
@@ -111,4 +119,3 @@ def load_policy(
     """The ``Policy`` of a trained run, whatever its method (``with_planner=False``: low level
     only); ``config``: agent settings (``AgentConfig``) in place of the run's."""
     return run_method(run_dir).load_policy(Path(run_dir), device, config, with_planner)
-

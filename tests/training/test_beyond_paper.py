@@ -6,16 +6,17 @@ groundings and planning in closed loop."""
 from __future__ import annotations
 
 import json
-import shutil
 from pathlib import Path
 
 import numpy as np
 import torch
 
 from slhsp.agent import HierarchicalAgent
+from slhsp.agent.method import SLHSP, STAGES
 from slhsp.agent.teacher_forcing import slhsp_teacher_forced
-from slhsp.config import load_config, save_config
+from slhsp.config import load_config
 from slhsp.evaluation.online import run_tasks
+from slhsp.training.reuse import reuse_stages
 from slhsp.training.run import Spaces, load_models
 from slhsp.training.stages import run_stages
 from slhsp.training.synthetic import SPACE, SPEC, SyntheticEnv, synthetic_episodes
@@ -27,15 +28,11 @@ TRAIN, VALID = synthetic_episodes(48, seed=0), {"valid": synthetic_episodes(12, 
 
 
 def retrained(synthetic_run: Path, out: Path, stage: str, override: str) -> Path:
-    """The synthetic run with one stage retrained under ``override`` (the others kept)."""
-    shutil.copytree(synthetic_run, out)
-    shutil.rmtree(out / stage)
-    metrics = json.loads((out / "metrics.json").read_text())
-    del metrics[stage]
-    (out / "metrics.json").write_text(json.dumps(metrics))
+    """The synthetic run with ``stage`` retrained under ``override`` (the others reused)."""
     config = load_config("tiny", [*SYNTHETIC_OVERRIDES, override])
-    save_config(config, out / "config.yaml")
-    run_stages(config, out, [stage], train=TRAIN, valid=VALID, spaces=Spaces(SPEC, SPACE))
+    reused = reuse_stages(synthetic_run, out, config, SLHSP)
+    assert set(reused) == set(STAGES) - {stage}
+    run_stages(config, out, train=TRAIN, valid=VALID, spaces=Spaces(SPEC, SPACE))
     return out
 
 

@@ -12,6 +12,8 @@ from slhsp.methods import INSTRUCTION_SOURCES, Log, Method
 
 STAGES = ("separator", "segment", "skills", "prior", "describer")
 LOW_LEVEL = ("separator", "segment", "skills", "prior")
+LOW_LEVEL_READS = ("model", "separator", "skills", "prior")
+"""Config sections read along the low level: each stage reads those of the stages before it."""
 
 
 def _train(config: Config, run_dir: Path, stages: tuple[str, ...], log: Log) -> dict[str, Any]:
@@ -53,4 +55,12 @@ SLHSP = Method(
     },
     sources=INSTRUCTION_SOURCES + SKILL_SOURCES,
     output_files={"segment": "segments.json"},
+    stage_files={"separator": ("boundary.json",), "describer": ("describer_spec",)},
+    reads={
+        "separator": LOW_LEVEL_READS[:2],
+        "segment": LOW_LEVEL_READS[:2],
+        "skills": LOW_LEVEL_READS[:3],
+        "prior": LOW_LEVEL_READS,
+        "describer": ("describer",),
+    },
 )

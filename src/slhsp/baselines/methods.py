@@ -65,7 +65,19 @@ def _record(
         output_files={"segment": "segments.json", LABELS: "pseudo_labels.json"}
         if name == "pseudo_label"
         else {},
+        stage_files={"separator": ("boundary.json",), "describer": ("describer_spec",)},
+        reads=_cumulative_reads(stages),
     )
+
+
+def _cumulative_reads(stages: tuple[str, ...]) -> dict[str, tuple[str, ...]]:
+    """Each stage reads the model section and the sections of itself and every stage before
+    it (stages without a section of their own, segment and labels, add none)."""
+    sections = ("separator", LABELER, POLICY, "describer")
+    return {
+        stage: ("model", *(s for s in stages[: i + 1] if s in sections))
+        for i, stage in enumerate(stages)
+    }
 
 
 _LABELLED = ("separator", "segment", LABELER, LABELS, POLICY)

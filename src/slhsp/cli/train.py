@@ -31,6 +31,12 @@ def train(
         help="stage(s) of the method (SLHSP: separator, segment, skills, prior, describer) or "
         "all (repeatable)",
     ),
+    reuse_from: Path | None = typer.Option(
+        None,
+        "--reuse-from",
+        help="a finished run whose stages with the same settings are copied instead of "
+        "trained (an ablation trains only what it changes)",
+    ),
 ) -> None:
     """Train SLHSP: separator -> segment D -> skills (Alg. 1) -> prior (Alg. 2) -> describer.
 
@@ -41,6 +47,11 @@ def train(
     are skipped and an interrupted stage resumes from its last checkpoint. The resolved config,
     split, tokenizer, weights, logs and metrics.json are written into OUT. Under torchrun every
     rank runs this command (`torchrun --nproc_per_node=2 $(which slhsp) train ...`).
+
+    --reuse-from RUN copies each finished stage of RUN whose results the new settings would
+    not change (same seed, data and the config sections the stage depends on: SLHSP's
+    describer reads only its own section, the prior those of the model, separator, skills and
+    prior); the others are trained.
     """
     from slhsp.config import ConfigError, load_config
     from slhsp.data.store import EpisodeStoreError
@@ -63,6 +74,11 @@ def train(
         lock = run_lock(out) if launched_world_size() == 1 else contextlib.nullcontext()
         try:
             with lock:
+                if reuse_from is not None:
+                    from slhsp.methods import find_method
+                    from slhsp.training.reuse import reuse_stages
+
+                    reuse_stages(reuse_from, out, resolved, find_method(resolved.method), log)
                 metrics = train_method(resolved, out, wanted, log=log)
         except RunBusy as busy:
             fail(
