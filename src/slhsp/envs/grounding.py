@@ -72,8 +72,7 @@ class GroundingMemory:
         failed = bool(observed is not None and observed.failed)
         if self.ended is not None:
             self.failed_now = self.failed_now or failed
-            self.verdicts.append(FAILED if self.failed_now else TIMEOUT if self.ended else OK)
-            self.failed_now, self.ended = False, None
+            self._close(self.ended)
         elif failed:
             self.failed_now = True
         if observed is None:
@@ -88,10 +87,14 @@ class GroundingMemory:
         """The current subtask ended: its verdict comes with the next observation, or now when
         the observation after its last action was ``observed`` already."""
         if observed:
-            self.verdicts.append(FAILED if self.failed_now else TIMEOUT if timed_out else OK)
-            self.failed_now = False
+            self._close(timed_out)
         else:
             self.ended = timed_out
+
+    def _close(self, timed_out: bool) -> None:
+        """Give the ended subtask its verdict; the next one starts without a failure."""
+        self.verdicts.append(FAILED if self.failed_now else TIMEOUT if timed_out else OK)
+        self.failed_now, self.ended = False, None
 
     def current(self, instructions: int) -> Grounding:
         """The grounding after ``instructions`` instructions (a verdict for each)."""
