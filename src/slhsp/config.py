@@ -130,6 +130,9 @@ class PriorConfig(StageConfig):
     observation: bool = Field(
         False, description="the prior also reads the observation at the subtask's start"
     )
+    observation_dropout: float = Field(
+        0.0, ge=0, lt=1, description="observation prior: training examples that see no o_m"
+    )
 
 
 class PolicyConfig(StageConfig):

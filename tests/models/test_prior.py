@@ -79,3 +79,17 @@ def test_observation_prior_is_trained_by_the_same_kl() -> None:
         optimizer.step()
     fitted = prior.eval()(text, mask, start).mean
     assert float((fitted - mean).abs().max()) < 0.3
+
+
+def test_observation_dropout_hides_the_observation_in_training_only() -> None:
+    torch.manual_seed(4)
+    config = CONFIG.model_copy(update={"dropout": 0.0})  # only the observation is dropped
+    prior = SkillPrior(VOCAB, config, SPEC, observation_dropout=0.9999)
+    batch = step_batch()
+    text, mask = batch["goal"], batch["goal_mask"]
+    start = batch["observations"][:, 0]
+    moved = (start + 1) % 3
+    hidden = prior.train()(text, mask, start).mean, prior(text, mask, moved).mean
+    assert torch.allclose(*hidden)
+    seen = prior.eval()(text, mask, start).mean, prior(text, mask, moved).mean
+    assert not torch.allclose(*seen)

@@ -8,6 +8,8 @@ analytic for diagonal Gaussians.
 Beyond the paper (``prior.observation``): p_rho(z | g, o_m) also reads the observation at the
 subtask's first step, encoded as the skill decoder encodes observations; the pooled text and
 the observation vector are joined by a small MLP before the Gaussian head. The loss is the same.
+``prior.observation_dropout`` zeroes the whole observation vector of that share of the training
+examples, so that the prior cannot lean on the observation alone (it overfits without).
 """
 
 from __future__ import annotations
@@ -29,9 +31,14 @@ class SkillPrior(nn.Module):
     over z."""
 
     def __init__(
-        self, vocab_size: int, config: ModelConfig, observation: ObservationSpec | None = None
+        self,
+        vocab_size: int,
+        config: ModelConfig,
+        observation: ObservationSpec | None = None,
+        observation_dropout: float = 0.0,
     ) -> None:
         super().__init__()
+        self.observation_dropout = observation_dropout
         self.language = LanguageEncoder(vocab_size, config)
         self.head = GaussianHead(config.d_model, config.z_dim)
         self.observation = (
@@ -57,7 +64,11 @@ class SkillPrior(nn.Module):
             if observation is None:
                 raise ValueError("this skill prior reads the observation at the subtask's start")
             assert self.join is not None
-            pooled = self.join(torch.cat([pooled, self.observation(observation)], dim=-1))
+            seen = self.observation(observation)
+            if self.training and self.observation_dropout > 0:  # whole vectors: "not seen"
+                keep = torch.rand(seen.shape[0], 1, device=seen.device) >= self.observation_dropout
+                seen = seen * keep
+            pooled = self.join(torch.cat([pooled, seen], dim=-1))
         return self.head(pooled)
 
     def loss(self, prior: Normal, posterior_mean: Tensor, posterior_std: Tensor) -> LossOutput:
