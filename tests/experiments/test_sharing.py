@@ -9,7 +9,8 @@ import pytest
 from safetensors.torch import load_file
 
 from slhsp.config import Config, load_config
-from slhsp.experiments.sharing import SHAREABLE, donor_stages, share_stages, stage_key
+from slhsp.experiments.sharing import share_stages
+from slhsp.training.reuse import donor_stages, stage_key
 from slhsp.training.run import Spaces
 from slhsp.training.stages import run_stages
 from slhsp.training.synthetic import SPACE, SPEC, synthetic_episodes
@@ -17,6 +18,7 @@ from slhsp.training.synthetic import SPACE, SPEC, synthetic_episodes
 TRAIN = synthetic_episodes(24, seed=0)
 VALID = {"valid": synthetic_episodes(6, seed=1)}
 SPACES = Spaces(SPEC, SPACE)
+SHAREABLE = ("separator", "segment", "skills")  # the stages that read no instruction
 
 
 def config_for(ann: int, *extra: str) -> Config:
@@ -40,6 +42,20 @@ def test_stage_keys_ignore_ann_but_not_what_a_stage_reads() -> None:
     )
     assert stage_key(config_for(10), "skills") != stage_key(
         config_for(10, "skills.epochs=3"), "skills"
+    )
+    for stage in ("prior", "describer"):  # they read the ann subset's instructions
+        assert stage_key(config_for(10), stage) != stage_key(config_for(100), stage)
+    assert stage_key(config_for(10), "describer") == stage_key(
+        config_for(10, "prior.lr=0.1"), "describer"
+    )
+    # the baselines' separator is SLHSP's; seq2seq2seq's describer too, the pseudo-label one not
+    baseline = {m: config_for(10, f"method={m}") for m in ("seq2seq2seq", "pseudo_label")}
+    assert stage_key(baseline["pseudo_label"], "separator") == stage_key(
+        config_for(10), "separator"
+    )
+    assert stage_key(baseline["seq2seq2seq"], "describer") == stage_key(config_for(10), "describer")
+    assert stage_key(baseline["pseudo_label"], "describer") != stage_key(
+        config_for(10), "describer"
     )
 
 

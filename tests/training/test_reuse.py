@@ -36,7 +36,6 @@ def test_a_changed_stage_and_the_stages_built_on_it_are_not_copied(
         "boundary.json",
         "segments.json",
         "describer_spec",
-        "split.json",
         "tokenizer.json",
     ):
         assert (out / name).exists(), name
@@ -57,7 +56,15 @@ def test_nothing_is_copied_again_into_a_run_that_has_the_stage(
     assert reuse_stages(synthetic_run, tmp_path / "r", config, SLHSP) == []
 
 
-@pytest.mark.parametrize("override", ["seed=3", "data.ann_percent=50", "model.vocab_size=300"])
+def test_another_ann_fraction_trains_only_the_stages_that_read_instructions(
+    synthetic_run: Path, tmp_path: Path
+) -> None:
+    reused = reuse_stages(synthetic_run, tmp_path / "r", _config("data.ann_percent=50"), SLHSP)
+    assert reused == ["separator", "segment", "skills"]
+    assert "copied_from" in json.loads((tmp_path / "r" / "metrics.json").read_text())["skills"]
+
+
+@pytest.mark.parametrize("override", ["seed=3", "data.seg_percent=50", "model.vocab_size=300"])
 def test_settings_every_stage_depends_on_must_agree(
     synthetic_run: Path, tmp_path: Path, override: str
 ) -> None:
@@ -79,5 +86,5 @@ def test_only_a_run_folder_of_another_run_can_be_reused(
 def test_a_baseline_stage_reads_every_stage_before_it() -> None:
     assert PSEUDO_LABEL.reads["separator"] == ("model", "separator")
     assert PSEUDO_LABEL.reads["describer"] == (
-        "model", "separator", "labeler", "policy", "describer",
+        "method", "data.ann_percent", "model", "separator", "labeler", "policy", "describer",
     )  # fmt: skip

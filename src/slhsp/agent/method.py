@@ -60,7 +60,7 @@ SLHSP = Method(
         "separator": LOW_LEVEL_READS[:2],
         "segment": LOW_LEVEL_READS[:2],
         "skills": LOW_LEVEL_READS[:3],
-        "prior": LOW_LEVEL_READS,
-        "describer": ("describer",),
+        "prior": (*LOW_LEVEL_READS, "data.ann_percent"),
+        "describer": ("describer", "data.ann_percent"),
     },
 )

@@ -71,13 +71,21 @@ def _record(
 
 
 def _cumulative_reads(stages: tuple[str, ...]) -> dict[str, tuple[str, ...]]:
-    """Each stage reads the model section and the sections of itself and every stage before
-    it (stages without a section of their own, segment and labels, add none)."""
+    """What each stage reads: SLHSP's separator, segmentation and (without pseudo labels)
+    describer are trained by the same code on the same inputs; every other stage reads the
+    method, the ann fraction, the model section and the sections of itself and every stage
+    before it."""
     sections = ("separator", LABELER, POLICY, "describer")
-    return {
-        stage: ("model", *(s for s in stages[: i + 1] if s in sections))
-        for i, stage in enumerate(stages)
-    }
+    reads: dict[str, tuple[str, ...]] = {}
+    for i, stage in enumerate(stages):
+        if stage in ("separator", "segment"):
+            reads[stage] = ("model", "separator")
+        elif stage == "describer" and LABELER not in stages:
+            reads[stage] = ("describer", "data.ann_percent")
+        else:
+            own = (s for s in stages[: i + 1] if s in sections)
+            reads[stage] = ("method", "data.ann_percent", "model", *own)
+    return reads
 
 
 _LABELLED = ("separator", "segment", LABELER, LABELS, POLICY)

@@ -92,7 +92,6 @@ LABEL_BATCH = 64
 Log = Callable[[str], None]
 
 
-
 def train_baseline(
     config: Config,
     run_dir: str | Path,
