@@ -44,18 +44,19 @@ def test_verdicts_come_with_the_observation_after_the_last_action() -> None:
     memory.note(obs(4, held=5, failed=1))  # the ending action itself failed
     assert memory.verdicts == [OK, FAILED, TIMEOUT, FAILED]
     grounding = memory.current(4)
-    assert grounding.seen == ("thing1", "thing2", "thing3", "thing4")
+    assert grounding.seen == ("thing4", "thing3", "thing2", "thing1")  # the latest first
     assert grounding.holding == "held5" and grounding.verdicts == (OK, FAILED, TIMEOUT, FAILED)
     # instructions whose subtask has not ended yet count as ok
     assert memory.current(5).verdicts[-1] == OK and len(memory.current(2).verdicts) == 2
 
 
-def test_seen_words_are_kept_in_first_seen_order_up_to_the_cap() -> None:
+def test_the_most_recently_seen_words_are_kept_up_to_the_cap() -> None:
     memory = GroundingMemory(read)
     for word in [*range(1, MAX_SEEN + 6), 1, 2]:
         memory.note(obs(word))
     seen = memory.current(0).seen
-    assert len(seen) == MAX_SEEN and seen[:2] == ("thing1", "thing2")
+    assert len(seen) == MAX_SEEN and seen[:3] == ("thing2", "thing1", f"thing{MAX_SEEN + 5}")
+    assert "thing3" not in seen and seen[-1] == "thing8"  # the oldest dropped
 
 
 def test_without_a_reader_only_timeouts_are_known() -> None:
@@ -78,13 +79,13 @@ def test_expert_grounding_sees_up_to_each_subtask_start() -> None:
     assert len(groundings) == 4
     assert [g.seen for g in groundings] == [
         ("thing1",),
-        ("thing1", "thing2", "thing3"),
-        ("thing1", "thing2", "thing3", "thing4", "thing5"),
-        ("thing1", "thing2", "thing3", "thing4", "thing5"),
+        ("thing3", "thing2", "thing1"),
+        ("thing5", "thing4", "thing3", "thing2", "thing1"),
+        ("thing5", "thing4", "thing3", "thing2", "thing1"),
     ]
     assert [g.verdicts for g in groundings] == [(), (OK,), (OK, OK), (OK, OK, OK)]
     assert groundings[1].holding == "held7" and groundings[2].holding is None
-    assert grounding_text(groundings[1]) == "holding: held7 seen: thing1 , thing2 , thing3"
+    assert grounding_text(groundings[1]) == "holding: held7 seen: thing3 , thing2 , thing1"
 
 
 def test_a_subtask_ended_after_its_last_observation_gets_its_verdict_at_once() -> None:

@@ -14,7 +14,7 @@ during it), ``timeout`` (the step limit ended it).
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -23,7 +23,7 @@ from slhsp.data.episode import Episode
 OK, FAILED, TIMEOUT = "ok", "failed", "timeout"
 VERDICTS = (OK, FAILED, TIMEOUT)
 MAX_SEEN = 12
-"""Object words kept in the summary (the first seen): it is most of the describer's input."""
+"""Object words kept in the summary (the most recently seen): most of the describer's input."""
 
 
 @dataclass(frozen=True)
@@ -44,7 +44,7 @@ class Grounding:
     """The describer's context beside the goal and the instructions so far."""
 
     verdicts: tuple[str, ...] = ()  # one per instruction so far
-    seen: tuple[str, ...] = ()  # object words, first seen first
+    seen: tuple[str, ...] = ()  # object words, the most recently seen first
     holding: str | None = None
 
 
@@ -53,7 +53,7 @@ class GroundingMemory:
     """One episode's observations gathered online, and the verdicts of its subtasks."""
 
     read: ObservationReader | None
-    seen: dict[str, None] = field(default_factory=dict)  # insertion-ordered set
+    seen: dict[str, None] = field(default_factory=dict)  # ordered set, the latest seen last
     holding: str | None = None
     failed_now: bool = False  # an action failed in the current subtask
     verdicts: list[str] = field(default_factory=list)
@@ -77,10 +77,11 @@ class GroundingMemory:
             self.failed_now = True
         if observed is None:
             return
-        for word in observed.objects:
-            if len(self.seen) >= MAX_SEEN:
-                break
-            self.seen.setdefault(word, None)
+        for word in observed.objects:  # seen again: the word moves to the recent end
+            self.seen.pop(word, None)
+            self.seen[word] = None
+        while len(self.seen) > MAX_SEEN:
+            del self.seen[next(iter(self.seen))]
         self.holding = observed.holding
 
     def end_subtask(self, timed_out: bool, observed: bool = False) -> None:
@@ -99,7 +100,7 @@ class GroundingMemory:
     def current(self, instructions: int) -> Grounding:
         """The grounding after ``instructions`` instructions (a verdict for each)."""
         verdicts = [*self.verdicts, *[OK] * instructions][:instructions]
-        return Grounding(tuple(verdicts), tuple(self.seen), self.holding)
+        return Grounding(tuple(verdicts), tuple(reversed(self.seen)), self.holding)
 
 
 def expert_groundings(episode: Episode, read: ObservationReader | None) -> list[Grounding]:
@@ -114,7 +115,7 @@ def expert_groundings(episode: Episode, read: ObservationReader | None) -> list[
             memory.note(np.asarray(episode.observations[step]))
         seen_until = max(seen_until, start + 1)
         memory.failed_now = False
-        out.append(Grounding((OK,) * j, tuple(memory.seen), memory.holding))
+        out.append(replace(memory.current(j), verdicts=(OK,) * j))
     return out
 
 
