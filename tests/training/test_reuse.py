@@ -27,7 +27,10 @@ def _config(*overrides: str):  # type: ignore[no-untyped-def]
 def test_a_changed_stage_and_the_stages_built_on_it_are_not_copied(
     synthetic_run: Path, tmp_path: Path
 ) -> None:
-    reused = reuse_stages(synthetic_run, tmp_path / "beta", _config("skills.beta=0.5"), SLHSP)
+    lines: list[str] = []
+    config = _config("skills.beta=0.5")
+    reused = reuse_stages(synthetic_run, tmp_path / "beta", config, SLHSP, lines.append)
+    assert "skills: trained again (skills.beta: 0.01 -> 0.5)" in lines
     # the prior is trained through the skill encoder; the describer reads only its own section
     assert reused == ["separator", "segment", "describer"]
     out = tmp_path / "beta"

@@ -141,9 +141,12 @@ def reuse_stages(
     have = finished_stages(folder, method) if folder.is_dir() else {}
     wanted = [s for s in method.stages if s not in have]
     taken = donor_stages(config, wanted, source, method)
+    source_method = find_method(stored.method)
     for stage in wanted:
-        if stage not in taken and stage in finished_stages(source, find_method(stored.method)):
-            log(f"{stage}: trained again (its settings differ from {source}'s)")
+        if stage not in taken and stage in finished_stages(source, source_method):
+            reads = [r for r in method.reads.get(stage, ()) if r != "method"]
+            differs = _differences(_flat(stored), _flat(config), reads) or ["method"]
+            log(f"{stage}: trained again ({'; '.join(differs)})")
     if taken:
         copy_stages(source, folder, taken, method)
         log(f"reused from {source}: {', '.join(taken)}")
