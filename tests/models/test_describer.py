@@ -25,11 +25,15 @@ def _describer(config: DescriberConfig = SMALL) -> Describer:
 
 
 def fit(
-    describer: Describer, inputs: list[list[int]], targets: list[list[int]], steps: int = 60
+    describer: Describer,
+    inputs: list[list[int]],
+    targets: list[list[int]],
+    steps: int = 60,
+    lr: float = 1e-2,
 ) -> None:
     """Full-batch AdamW steps on (input, target) pairs."""
     batch = describer.collate_texts(inputs, targets)
-    optimizer = torch.optim.AdamW(describer.parameters(), lr=1e-2)
+    optimizer = torch.optim.AdamW(describer.parameters(), lr=lr)
     for _ in range(steps):
         out = describer.loss(describer(**batch), batch["labels"])
         optimizer.zero_grad()
@@ -68,7 +72,8 @@ def test_grounded_describer_learns_to_retry_a_failed_instruction() -> None:
     failed = Grounding(("failed",), ("apple on counter",), None)
     cases = [(done, PLAN[1]), (failed, PLAN[0])]
     inputs = [describer.input_ids("heat an apple", PLAN[:1], g) for g, _ in cases]
-    fit(describer, inputs, [describer.target_ids(t) for _, t in cases], steps=200)
+    # (lr 1e-2 gave another optimum on one torch thread than on two)
+    fit(describer, inputs, [describer.target_ids(t) for _, t in cases], steps=400, lr=3e-3)
     written = describer.eval().next_instructions(
         ["heat an apple"] * 2, [PLAN[:1]] * 2, groundings=[done, failed]
     )
