@@ -33,9 +33,9 @@ def test_the_describer_trained_beside_equals_the_one_trained_after(
     parallel = run_stages(_config(train, valid, 2, True), tmp_path / "p", log=lines.append)
     sequential = run_stages(_config(train, valid, 1, False), tmp_path / "s", log=lambda _: None)
     assert any("second process (1 thread(s))" in line for line in lines)
-    assert (
-        set(parallel) == set(sequential) == {"separator", "segment", "skills", "prior", "describer"}
-    )
+    assert set(parallel) == set(sequential) == {
+        "separator", "segment", "skills", "prior", "describer"
+    }
     for stage in ("describer", "skills"):  # one thread in each process: the same numbers
         a = load_file(tmp_path / "p" / stage / "model.safetensors")
         b = load_file(tmp_path / "s" / stage / "model.safetensors")

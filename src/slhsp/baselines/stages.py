@@ -92,6 +92,7 @@ LABEL_BATCH = 64
 Log = Callable[[str], None]
 
 
+
 def train_baseline(
     config: Config,
     run_dir: str | Path,

@@ -47,12 +47,7 @@ def make(
         if split not in spec.splits:
             raise ValueError(f"--split {split!r}: {env} has {', '.join(spec.splits)}")
         request = DataRequest(
-            split,
-            out,
-            str(root) if root else None,
-            resolve_workers(workers),
-            progress,
-            values,
+            split, out, str(root) if root else None, resolve_workers(workers), progress, values,
             layout,
         )
         lines = spec.build_data(request, lambda line: typer.echo(line, err=True))

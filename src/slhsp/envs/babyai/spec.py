@@ -64,12 +64,7 @@ def _build(request: DataRequest, log: Log) -> list[str]:
         f"{seed})")  # fmt: skip
     request.out.parent.mkdir(parents=True, exist_ok=True)
     demos = write_demo_store(
-        level,
-        count,
-        seed,
-        request.out,
-        workers=request.workers,
-        progress=request.progress,
+        level, count, seed, request.out, workers=request.workers, progress=request.progress,
         layout=request.layout,
     )
     return demos.summary_lines()
