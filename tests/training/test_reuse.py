@@ -5,6 +5,7 @@ must agree."""
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -12,7 +13,7 @@ import pytest
 from slhsp.agent.method import SLHSP
 from slhsp.baselines.methods import PSEUDO_LABEL
 from slhsp.config import load_config
-from slhsp.training.reuse import reuse_stages
+from slhsp.training.reuse import donor_stages, reuse_stages
 from slhsp.training.run import RunError
 from tests.training import fixtures
 from tests.training.fixtures import SYNTHETIC_OVERRIDES
@@ -91,3 +92,9 @@ def test_a_baseline_stage_reads_every_stage_before_it() -> None:
     assert PSEUDO_LABEL.reads["describer"] == (
         "method", "data.ann_percent", "model", "separator", "labeler", "policy", "describer",
     )  # fmt: skip
+
+
+def test_a_method_that_declares_no_reads_takes_no_stages(synthetic_run: Path) -> None:
+    silent = replace(SLHSP, reads={})  # e.g. a plugin's method record
+    assert donor_stages(_config(), SLHSP.stages, synthetic_run, SLHSP) == SLHSP.stages
+    assert donor_stages(_config(), SLHSP.stages, synthetic_run, silent) == ()

@@ -97,6 +97,7 @@ def donor_stages(
         if stage in wanted
         and stage in done
         and stage in donor_method.reads
+        and stage in method.reads  # a method that declares nothing takes nothing
         and stage_key(donor_config, stage, donor_method) == stage_key(config, stage, method)
     )
 
