@@ -79,6 +79,9 @@ def test_the_skill_diagnostics_give_q_and_zero_skills(
 class _Describer:
     """Writes the true next plan text (or ends every plan at once)."""
 
+    grounded = False
+    observation_reader = None
+
     def __init__(self, ends: bool = False) -> None:
         self.ends = ends
         self.calls = 0

@@ -68,7 +68,7 @@ def subtask_texts(
         for j in range(len(e.subtasks))
     ]
     contexts: list[Grounding | None] = [None] * len(queries)
-    grounded = bool(getattr(describer, "grounded", False))
+    grounded = describer.grounded
     if grounded:
         read = describer.observation_reader
         contexts = [g for e in episodes for g in expert_groundings(e, read)[: len(e.subtasks)]]

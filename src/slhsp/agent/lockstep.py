@@ -49,7 +49,7 @@ from slhsp.envs.grounding import GroundingMemory
 
 def grounding_memories(planner: Planner, count: int) -> list[GroundingMemory] | None:
     """One memory per episode for a grounded planner (None: it reads no grounding)."""
-    if not getattr(planner, "grounded", False):
+    if not planner.grounded:
         return None
     return [GroundingMemory(planner.observation_reader) for _ in range(count)]
 

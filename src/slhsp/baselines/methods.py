@@ -66,11 +66,11 @@ def _record(
         if name == "pseudo_label"
         else {},
         stage_files={"separator": ("boundary.json",), "describer": ("describer_spec",)},
-        reads=_cumulative_reads(stages),
+        reads=_stage_reads(stages),
     )
 
 
-def _cumulative_reads(stages: tuple[str, ...]) -> dict[str, tuple[str, ...]]:
+def _stage_reads(stages: tuple[str, ...]) -> dict[str, tuple[str, ...]]:
     """What each stage reads: SLHSP's separator, segmentation and (without pseudo labels)
     describer are trained by the same code on the same inputs; every other stage reads the
     method, the ann fraction, the model section and the sections of itself and every stage

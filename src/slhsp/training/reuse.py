@@ -30,7 +30,7 @@ from slhsp.config import Config, read_run_config
 from slhsp.log import info as log_info
 from slhsp.methods import Method, find_method
 from slhsp.training.run import CONFIG, METRICS, TOKENIZER, RunError, read_json, update_metrics
-from slhsp.training.stages import with_absolute_paths
+from slhsp.training.stages import flat_settings, setting_changes
 
 SHARED = (
     "seed",
@@ -55,7 +55,7 @@ def stage_key(config: Config, stage: str, method: Method | None = None) -> str:
     reads = method.reads.get(stage)
     if reads is None:
         raise RunError(f"method {method.name!r} does not declare what its stage {stage!r} reads")
-    flat = _flat(config)
+    flat = flat_settings(config)
     wanted = (*SHARED, *(r for r in reads if r != "method"))
     record = {key: value for key, value in flat.items() if any(_under(key, p) for p in wanted)}
     if "method" in reads:
@@ -133,7 +133,8 @@ def reuse_stages(
     if folder.exists() and source.resolve() == folder.resolve():
         raise RunError(f"{source}: a run cannot reuse its own stages")
     stored = read_run_config(source / CONFIG)
-    shared = _differences(_flat(stored), _flat(config), SHARED)
+    stored_settings, wanted_settings = flat_settings(stored), flat_settings(config)
+    shared = _differences(stored_settings, wanted_settings, SHARED)
     if shared:
         raise RunError(
             f"{source}: its run differs in settings every stage depends on ({'; '.join(shared)})"
@@ -142,11 +143,11 @@ def reuse_stages(
     have = finished_stages(folder, method) if folder.is_dir() else {}
     wanted = [s for s in method.stages if s not in have]
     taken = donor_stages(config, wanted, source, method)
-    source_method = find_method(stored.method)
+    in_source = finished_stages(source, find_method(stored.method))
     for stage in wanted:
-        if stage not in taken and stage in finished_stages(source, source_method):
+        if stage not in taken and stage in in_source:
             reads = [r for r in method.reads.get(stage, ()) if r != "method"]
-            differs = _differences(_flat(stored), _flat(config), reads) or ["method"]
+            differs = _differences(stored_settings, wanted_settings, reads) or ["method"]
             log(f"{stage}: trained again ({'; '.join(differs)})")
     if taken:
         copy_stages(source, folder, taken, method)
@@ -168,31 +169,11 @@ def copy_path(source: Path, target: Path) -> None:
     partial.replace(target)
 
 
-def _flat(config: Config) -> dict[str, Any]:
-    """Dotted keys -> values, with the episode stores as absolute paths."""
-    flat: dict[str, Any] = {}
-
-    def walk(values: dict[str, Any], prefix: str) -> None:
-        for key, value in values.items():
-            if isinstance(value, dict) and key != "valid":
-                walk(value, f"{prefix}{key}.")
-            else:
-                flat[f"{prefix}{key}"] = value
-
-    walk(with_absolute_paths(config).model_dump(mode="json"), "")
-    return flat
-
-
 def _differences(
     stored: dict[str, Any], wanted: dict[str, Any], prefixes: Sequence[str]
 ) -> list[str]:
     """``key: old -> new`` for every setting under ``prefixes`` that differs."""
-    keys = [k for k in wanted.keys() | stored.keys() if any(_under(k, p) for p in prefixes)]
-    return [
-        f"{key}: {stored.get(key)!r} -> {wanted.get(key)!r}"
-        for key in sorted(keys)
-        if stored.get(key) != wanted.get(key)
-    ]
+    return setting_changes(stored, wanted, lambda key: any(_under(key, p) for p in prefixes))
 
 
 def _under(key: str, prefix: str) -> bool:

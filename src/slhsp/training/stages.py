@@ -261,18 +261,30 @@ def _check_config(config: Config, folder: Path) -> None:
     path = folder / CONFIG
     if not path.is_file():
         return
-    stored = _flatten(with_absolute_paths(read_run_config(path)).model_dump(mode="json"))
-    wanted = _flatten(config.model_dump(mode="json"))
-    changed = [
-        f"{key}: {stored.get(key)!r} -> {value!r}"
-        for key, value in wanted.items()
-        if not key.startswith(_FREE_KEYS) and stored.get(key) != value
-    ]
+    stored, wanted = flat_settings(read_run_config(path)), flat_settings(config)
+    changed = setting_changes(stored, wanted, lambda key: not key.startswith(_FREE_KEYS))
     if changed:
         raise RunError(
             f"{path}: this run folder was made with another configuration ({'; '.join(changed)}); "
             "use a new --out folder or the same settings"
         )
+
+
+def flat_settings(config: Config) -> dict[str, Any]:
+    """``config`` as dotted keys -> values, with its episode stores as absolute paths."""
+    return _flatten(with_absolute_paths(config).model_dump(mode="json"))
+
+
+def setting_changes(
+    stored: dict[str, Any], wanted: dict[str, Any], selected: Callable[[str], bool]
+) -> list[str]:
+    """``key: old -> new`` for each ``selected`` key whose value differs (flat settings)."""
+    keys = [*wanted, *(key for key in stored if key not in wanted)]
+    return [
+        f"{key}: {stored.get(key)!r} -> {wanted.get(key)!r}"
+        for key in keys
+        if selected(key) and stored.get(key) != wanted.get(key)
+    ]
 
 
 def _flatten(values: dict[str, Any], prefix: str = "") -> dict[str, Any]:
