@@ -71,10 +71,28 @@ def test_an_unforced_step_ends_the_ceiling_episode_and_the_verdict_names_the_sub
     assert not outcome.success and outcome.end_reason == "policy:no_oracle_action"
     assert outcome.verdict == SUBTASK_FAILED and outcome.failed_subgoal == "GotoLocation"
     assert outcome.failed_instruction == 0
+    # no toilet in the toy scene: the navigator goes where the next instruction acts, and with
+    # nothing planned after the last "Go to the toilet" it refuses, and the record says why
+    first, last = outcome.records[0], outcome.records[-1]
+    assert first["executor"] == NAVIGATOR and first["navigator_refused"] == ""
+    assert last["executor"] == "policy" and last["navigator_refused"] == "absent"
     summary = failure_summary([outcome])
     assert summary["first_failed_subgoal_by_type"] == {
         "pick_heat_then_place_in_recep": {"GotoLocation": 1}
     }
+    assert summary["navigator_refused"] == {"absent": 1}
+
+
+def test_a_refusal_tells_an_absent_class_from_an_unreachable_one(
+    toy: tuple[Path, Episode, SceneLibrary],
+) -> None:
+    _, episode, library = toy
+    [env] = AlfredEnv.many(1, library)
+    env.reset(episode)
+    goto = next(s.template for s in episode.subtasks if s.kind == "GotoLocation")
+    assert goto is not None
+    assert env.navigation_refusal(goto) == "unreachable"
+    assert env.navigation_refusal("Go to the toilet") == "absent"
 
 
 def test_a_plan_that_ends_early_is_told_from_a_failed_subtask(

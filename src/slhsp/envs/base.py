@@ -141,6 +141,12 @@ class Environment(ABC):
         del text
         return False
 
+    def navigation_refusal(self, text: str) -> str:
+        """Why :meth:`navigate` gave no path for the navigation instruction ``text``: ``absent``
+        (nothing it names is in the scene) or ``unreachable`` (no pose reaches what it names)."""
+        del text
+        return "unreachable"
+
     def goal_conditions(self) -> tuple[int, int]:
         """(goal conditions met, goal conditions) now; by default the goal is the one
         condition."""

@@ -98,13 +98,18 @@ def task_metrics(outcomes: Sequence[TaskOutcome]) -> dict[str, float]:
 
 
 def failure_summary(outcomes: Sequence[TaskOutcome]) -> dict[str, dict]:
-    """How the episodes ended: verdict counts, and the kind of the expert subgoal at which each
-    failed episode's first failed instruction stopped, overall and per task type."""
+    """How the episodes ended: verdict counts, the kind of the expert subgoal at which each
+    failed episode's first failed instruction stopped (overall and per task type), and how many
+    navigation instructions the navigator refused, per reason (the policy executed them)."""
     verdicts: dict[str, int] = defaultdict(int)
     first: dict[str, int] = defaultdict(int)
     by_type: dict[str, dict[str, int]] = defaultdict(lambda: defaultdict(int))
+    refused: dict[str, int] = defaultdict(int)
     for outcome in outcomes:
         verdicts[outcome.verdict or "unknown"] += 1
+        for record in outcome.records:
+            if record.get("navigator_refused"):
+                refused[record["navigator_refused"]] += 1
         if outcome.success or not outcome.failed_subgoal:
             continue
         first[outcome.failed_subgoal] += 1
@@ -115,6 +120,7 @@ def failure_summary(outcomes: Sequence[TaskOutcome]) -> dict[str, dict]:
         "first_failed_subgoal_by_type": {
             t: dict(sorted(k.items())) for t, k in sorted(by_type.items())
         },
+        "navigator_refused": dict(sorted(refused.items())),
     }
 
 

@@ -7,7 +7,9 @@ who executes it:
 - the **navigator** (``navigate=True``, "+nav"): a navigation instruction ("Go to the X") is
   executed by the environment's rule-based navigator (``env.navigate(text, following)``, with
   the next planned instruction when the policy has planned it); the subtask ends when the path
-  is used up (``navigator_arrived``). When the navigator has no path the policy executes it.
+  is used up (``navigator_arrived``). When the navigator has no path the policy executes it,
+  and the record says why (``navigator_refused``: ``absent``, nothing the instruction names is
+  in the scene; ``unreachable``, no pose reaches it).
 - the **expert** (``oracles.manipulation``): a non-navigation instruction is executed by the
   expert's own actions of the expert plan's next non-navigation subtask (``expert_done`` at
   their end). That subtask is the first not yet completed by ALFRED's subgoal index, and never
@@ -93,6 +95,7 @@ class InstructionRecord:
     subgoals_before: int | None = None
     subgoals_after: int | None = None
     failed_actions: int = 0  # actions under it that failed (the environment's count)
+    navigator_refused: str = ""  # +nav: why the navigator gave no path (absent, unreachable)
 
     @property
     def progressed(self) -> bool | None:
@@ -299,6 +302,8 @@ class Supervisor:
             if path is not None:
                 record.executor, track.queue = NAVIGATOR, deque(path)
                 return
+            if env.is_navigation(text):
+                record.navigator_refused = env.navigation_refusal(text)
         if not env.is_navigation(text) and self.oracles.manipulation:
             steps = self._expert_steps(i, env, episode)
             if steps is not None:

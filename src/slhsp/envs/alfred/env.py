@@ -269,6 +269,16 @@ class AlfredEnv(Environment):
             path = scene_path(self.state, name, following)
         return None if path is None else [(action, NO_ARGUMENT) for action in path]
 
+    def navigation_refusal(self, text: str) -> str:
+        """``absent`` when no object of the class ``text`` names is in the scene, else
+        ``unreachable``."""
+        name = _goto_class(text)
+        if name is None:
+            return "absent"
+        state = self.state
+        present = np.isin(state.classes[state.active], list(target_classes(name)))
+        return "unreachable" if bool(present.any()) else "absent"
+
     def _next_goto(self, classes: set[int]) -> Subgoal | None:
         """The first GotoLocation of the expert plan not yet reached whose class is one of
         ``classes``."""
