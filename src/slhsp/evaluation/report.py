@@ -160,8 +160,9 @@ def _task_lines(section: Mapping[str, Any], nav: bool) -> list[str]:
         lines.append(f"navigator steps: {section.get('navigator_share', 0.0):.1f} % of all steps")
         refused = ", ".join(f"{k} {v}" for k, v in failures.get("navigator_refused", {}).items())
         if refused:
-            lines.append(f"navigation instructions the navigator refused (the policy took them): "
-                         f"{refused}")
+            lines.append(
+                f"navigation instructions the navigator refused (the policy took them): {refused}"
+            )
     lines += [_timing(section), ""]
     return lines
 
