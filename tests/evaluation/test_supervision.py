@@ -54,6 +54,8 @@ def test_oracles_and_a_navigator_reach_the_toy_goal_with_nothing_learned(
     executors = [r["executor"] for r in outcome.records]
     assert executors == [NAVIGATOR if k == "GotoLocation" else EXPERT for k in kinds]
     assert all(r["end"] in (ARRIVED, EXPERT_DONE) for r in outcome.records)
+    assert [len(r["actions"]) for r in outcome.records] == [r["steps"] for r in outcome.records]
+    assert "PickupObject(Apple)" in outcome.records[1]["actions"]
     if navigator != "scene":  # the scene navigator does not go to the expert's target poses
         assert outcome.subgoals_completed == outcome.subgoals == 6
         assert [r["subgoals_before"] for r in outcome.records] == list(range(6))
@@ -217,3 +219,19 @@ def test_the_boundaries_oracle_ends_a_subtask_when_its_check_holds(
     first = bounded.records[0]
     assert first["end"] == CHECK_MET and first["steps"] == 1 and first["subgoals_after"] == 1
     assert bounded.records[1]["text"] == episode.subtasks[1].plan_text
+
+
+def test_every_step_is_named_in_its_record_and_failed_ones_are_marked(
+    toy: tuple[Path, Episode, SceneLibrary],
+) -> None:
+    _, episode, library = toy
+    first = int(np.flatnonzero(episode.action_args >= 0)[0])  # the expert's first interaction
+    arguments = episode.action_args.copy()
+    arguments[first] = ACTION_SPACE.arguments.index("Toilet")  # not in the toy scene
+    wrong = replace(episode, action_args=arguments)
+    [outcome] = run_tasks(ExpertPolicy([wrong], ACTION_SPACE), AlfredEnv.many(1, library), [wrong])
+    steps = [a for r in outcome.records for a in r["actions"]]
+    assert len(steps) == outcome.steps and outcome.failures >= 1
+    assert sum(a.endswith("!") for a in steps) == outcome.failures
+    assert steps[first] == f"{ACTION_SPACE.actions[episode.actions[first]]}(Toilet)!"
+    assert {a.rstrip("!").split("(")[0] for a in steps} <= set(ACTION_SPACE.actions)

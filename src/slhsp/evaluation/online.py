@@ -213,11 +213,13 @@ def _lockstep(
             observe(state, observations)
         forced, forced_arguments = supervisor.forced()
         actions, arguments = policy.act(state, observations, forced, forced_arguments)
-        supervisor.acted(actions, forced)
+        supervisor.acted(actions, forced, arguments)
         stopped = []
         for i in np.flatnonzero(actions >= 0):  # the last action of an ending episode too
             result = envs[i].step(int(actions[i]), int(arguments[i]))
             observations[i] = result.observation
+            if not result.success:
+                supervisor.failed(int(i))
             reason = "" if ends[i] else end_after_step(int(i), result)
             if reason:
                 ends[i] = reason

@@ -22,7 +22,8 @@ who executes it:
 ``oracles.plan`` gives the policy the ground-truth plan texts instead of its describer.
 
 Each instruction gets an :class:`InstructionRecord`: its text, who executed it, its steps (and
-how many were forced), why it ended, and the expert plan's subgoal index before and after it.
+how many were forced) with each action's name (and object class; ``!`` marks a failed one), why
+it ended, and the expert plan's subgoal index before and after it.
 An episode's verdict says which failure it was: ``success``, ``subtask_failed`` (the first
 instruction after which the subgoal index had not moved; its kind is the subgoal it was
 waiting for), or ``plan_ended`` (every instruction moved the index, but the plan ended
@@ -96,6 +97,7 @@ class InstructionRecord:
     subgoals_after: int | None = None
     failed_actions: int = 0  # actions under it that failed (the environment's count)
     navigator_refused: str = ""  # +nav: why the navigator gave no path (absent, unreachable)
+    actions: list[str] = field(default_factory=list)  # "Name" or "Name(Class)", "!" if failed
 
     @property
     def progressed(self) -> bool | None:
@@ -196,15 +198,22 @@ class Supervisor:
                 actions[i], arguments[i] = queue.popleft()
         return actions, arguments
 
-    def acted(self, actions: np.ndarray, forced: np.ndarray) -> None:
-        """Count the step each acting episode takes under its current instruction (the one
-        ``forced`` saw: an instruction a policy sets while acting starts at the next step)."""
+    def acted(self, actions: np.ndarray, forced: np.ndarray, arguments: np.ndarray) -> None:
+        """Count and name the step each acting episode takes under its current instruction (the
+        one ``forced`` saw: an instruction a policy sets while acting starts at the next step)."""
         for i in np.flatnonzero(actions >= 0):
             track = self.tracks[i]
             if track.records:
                 record = track.records[-1]
                 record.steps += 1
                 record.forced_steps += int(forced[i] >= 0)
+                record.actions.append(_step_name(self.envs[i], int(actions[i]), int(arguments[i])))
+
+    def failed(self, i: int) -> None:
+        """Mark episode ``i``'s last step as one that failed."""
+        records = self.tracks[i].records
+        if records and records[-1].actions:
+            records[-1].actions[-1] += "!"
 
     def stepped(self) -> None:
         """After the environments stepped: end the subtasks whose oracle boundary was met."""
@@ -353,6 +362,16 @@ def _current_subtask(env: Environment, episode: Episode) -> int | None:
     if completed is None or spans is None:
         return None
     return next((j for j, (_, last) in enumerate(spans) if last >= completed), None)
+
+
+def _step_name(env: Environment, action: int, argument: int) -> str:
+    """``MoveAhead``, or ``PickupObject(Apple)`` for an action with an object argument."""
+    space = env.action_space
+    name = space.actions[action] if 0 <= action < space.num_actions else str(action)
+    if argument == NO_ARGUMENT or not space.needs_argument(action):
+        return name
+    what = space.arguments[argument] if 0 <= argument < space.num_arguments else str(argument)
+    return f"{name}({what})"
 
 
 def record_rows(records: Sequence[InstructionRecord]) -> list[dict[str, Any]]:
