@@ -10,6 +10,7 @@ import pytest
 from typer.testing import CliRunner
 
 from slhsp.cli import app
+from slhsp.provenance import code_version
 from tests.training.fixtures import TrainedRun
 
 
@@ -38,6 +39,7 @@ def test_evaluate_writes_every_part_and_reuses_only_matching_results(run: Path) 
     assert set(report["offline"]["sources"]) == {"plan", "human", "describer"}
     assert report["episodes"] == 2 and report["tasks"]["metrics"]["episodes"] == 2
     assert report["command"].startswith("slhsp evaluate --run") and "seed" in report
+    assert report["tasks"]["code"] == code_version()  # which code computed each part
     rows = [json.loads(line) for line in (folder / "valid.jsonl").read_text().splitlines()]
     sections = [row["section"] for row in rows]
     assert sections.count("tasks") == 2 and sections.count("offline") == 3 * 2

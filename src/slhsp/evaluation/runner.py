@@ -46,6 +46,7 @@ from slhsp.evaluation.offline import OfflineResult, evaluate_offline
 from slhsp.evaluation.parallel import EpisodeSource, OnlineJob, Outcome, RunPolicy, run_online
 from slhsp.evaluation.supervision import Oracles
 from slhsp.methods import Method, find_method
+from slhsp.provenance import code_version
 from slhsp.training.checkpoint import check_writable
 from slhsp.training.examples import check_env, check_observations
 from slhsp.training.run import SPACES, Spaces, environment_spaces, stage_finished
@@ -241,6 +242,7 @@ def evaluate_run(
             part, run_dir, config, store, episodes, options, agent, environment, say
         )
         section["fingerprint"] = current
+        section["code"] = code_version()  # which code computed it (a reused one keeps its own)
         report[part] = section
         kept_rows += new_rows
     report_files.write_jsonl(jsonl_path, kept_rows)

@@ -34,6 +34,7 @@ from slhsp.data.store import load_episodes
 from slhsp.experiments.registry import EvalSpec, inference_stages, training_stages
 from slhsp.experiments.setup import Setup
 from slhsp.methods import find_method, run_method
+from slhsp.provenance import code_version
 from slhsp.training.run import stage_finished as training_stage_finished
 
 Log = Callable[[str], None]
@@ -156,6 +157,7 @@ def run_evaluation(setup: Setup, evaluation: EvalSpec, log: Log) -> None:
         section = tsne_section(run_dir, episodes, TSNE_PER_KIND, TSNE_PERPLEXITY, seed=0)
     section["seconds"] = round(time.perf_counter() - started, 2)
     section["fingerprint"] = current_fingerprint(setup, evaluation)
+    section["code"] = code_version()
     record = {
         "run": str(run_dir),
         "method": evaluation.run.method,
