@@ -63,6 +63,15 @@ class ActionSpace:
         """Whether ``action`` names an object class."""
         return action in self.interactions
 
+    def step_name(self, action: int, argument: int = NO_ARGUMENT) -> str:
+        """``MoveAhead``, or ``PickupObject(Apple)`` for an action that names an object class
+        (an id out of range is written as the number)."""
+        name = self.actions[action] if 0 <= action < self.num_actions else str(action)
+        if argument == NO_ARGUMENT or not self.needs_argument(action):
+            return name
+        what = self.arguments[argument] if 0 <= argument < self.num_arguments else str(argument)
+        return f"{name}({what})"
+
     def interaction_mask(self) -> np.ndarray:
         """[A] bool: which actions name an object class."""
         mask = np.zeros(self.num_actions, dtype=bool)

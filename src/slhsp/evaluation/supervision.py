@@ -207,7 +207,8 @@ class Supervisor:
                 record = track.records[-1]
                 record.steps += 1
                 record.forced_steps += int(forced[i] >= 0)
-                record.actions.append(_step_name(self.envs[i], int(actions[i]), int(arguments[i])))
+                space = self.envs[i].action_space
+                record.actions.append(space.step_name(int(actions[i]), int(arguments[i])))
 
     def failed(self, i: int) -> None:
         """Mark episode ``i``'s last step as one that failed."""
@@ -306,14 +307,15 @@ class Supervisor:
         record = InstructionRecord(text, subgoals_before=env.subgoals_completed())
         track.records.append(record)
         track.closed, track.failures = False, env.failures
+        navigation = env.is_navigation(text)
         if self.navigate:
             path = env.navigate(text, self._following(i))  # None: not a navigation one
             if path is not None:
                 record.executor, track.queue = NAVIGATOR, deque(path)
                 return
-            if env.is_navigation(text):
+            if navigation:
                 record.navigator_refused = env.navigation_refusal(text)
-        if not env.is_navigation(text) and self.oracles.manipulation:
+        if not navigation and self.oracles.manipulation:
             steps = self._expert_steps(i, env, episode)
             if steps is not None:
                 record.executor, track.queue = EXPERT, deque(steps)
@@ -362,16 +364,6 @@ def _current_subtask(env: Environment, episode: Episode) -> int | None:
     if completed is None or spans is None:
         return None
     return next((j for j, (_, last) in enumerate(spans) if last >= completed), None)
-
-
-def _step_name(env: Environment, action: int, argument: int) -> str:
-    """``MoveAhead``, or ``PickupObject(Apple)`` for an action with an object argument."""
-    space = env.action_space
-    name = space.actions[action] if 0 <= action < space.num_actions else str(action)
-    if argument == NO_ARGUMENT or not space.needs_argument(action):
-        return name
-    what = space.arguments[argument] if 0 <= argument < space.num_arguments else str(argument)
-    return f"{name}({what})"
 
 
 def record_rows(records: Sequence[InstructionRecord]) -> list[dict[str, Any]]:
