@@ -167,6 +167,11 @@ class DescriberConfig(StageConfig):
     retry_fraction: float = Field(
         0.2, ge=0, le=1, description="grounded: extra examples that retry a failed instruction"
     )
+    # not in the paper: the goal's objects become placeholders in its input and output, filled
+    # back with the goal's words (slhsp.envs.lexicon; ALFRED only)
+    delexicalize: bool = Field(
+        False, description="read and write the goal's objects as placeholders (ALFRED)"
+    )
 
 
 class TrainerConfig(_Section):

@@ -164,3 +164,25 @@ def test_a_local_pretrained_t5_is_fine_tuned_with_its_own_tokenizer(tmp_path: Pa
     describer.save_spec(tmp_path / "spec")
     again = Describer.from_spec(tmp_path / "spec", SMALL)
     assert again.end_id == describer.end_id and len(again.tokenizer) == len(describer.tokenizer)
+
+
+def test_delexicalised_describer_writes_the_plan_of_an_object_it_never_saw() -> None:
+    from slhsp.envs.alfred.lexicon import LEXICON
+
+    config = SMALL.model_copy(update={"delexicalize": True})
+    torch.manual_seed(0)
+    words = ["heat an apple", "heat a mug", "pick up the apple", "pick up the mug", "tomato"]
+    describer = Describer.build(config, train_tokenizer(words * 5, 200))
+    describer.lexicon = LEXICON
+    placeholder = describer.tokenizer.convert_tokens_to_ids("<o1>")
+    goals = ["heat an apple", "heat a mug"]
+    targets = [describer.target_ids(f"pick up the {g.split()[-1]}", g) for g in goals]
+    # one target for both goals: the object is a placeholder
+    assert targets[0] == targets[1] and placeholder in targets[0]
+    fit(describer, [describer.input_ids(g, []) for g in goals], targets, steps=120)
+    written = describer.eval().next_instructions(["heat a tomato", "heat an apple"], [[], []])
+    assert written == ["pick up the tomato", "pick up the apple"]
+    # without its environment's lexicon it cannot read a goal
+    describer.lexicon = None
+    with pytest.raises(RuntimeError, match="lexicon"):
+        describer.input_ids("heat an apple", [])

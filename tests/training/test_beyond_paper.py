@@ -9,6 +9,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 import torch
 
 from slhsp.agent import HierarchicalAgent
@@ -17,7 +18,7 @@ from slhsp.agent.teacher_forcing import slhsp_teacher_forced
 from slhsp.config import load_config
 from slhsp.evaluation.online import run_tasks
 from slhsp.training.reuse import reuse_stages
-from slhsp.training.run import Spaces, load_models
+from slhsp.training.run import RunError, Spaces, load_models
 from slhsp.training.stages import run_stages
 from slhsp.training.synthetic import SPACE, SPEC, SyntheticEnv, synthetic_episodes
 from tests.training import fixtures
@@ -73,3 +74,10 @@ def test_grounded_describer_trains_and_plans_in_closed_loop(
     assert state.grounding is not None and state.planned == [[] for _ in episodes]
     results = run_tasks(agent, [SyntheticEnv() for _ in episodes], episodes)
     assert any(r.instructions for r in results)
+
+
+def test_delexicalised_describer_needs_an_environment_with_a_lexicon(
+    synthetic_run: Path, tmp_path: Path
+) -> None:
+    with pytest.raises(RunError, match="no lexicon"):
+        retrained(synthetic_run, tmp_path / "run", "describer", "describer.delexicalize=true")

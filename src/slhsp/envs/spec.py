@@ -18,6 +18,7 @@ from typing import Any
 from slhsp.data.episode import Episode, Subtask
 from slhsp.envs.base import ActionSpace, Environment, ObservationSpec
 from slhsp.envs.grounding import ObservationReader
+from slhsp.envs.lexicon import Lexicon
 
 Log = Callable[[str], None]
 
@@ -78,6 +79,8 @@ class EnvSpec:
     render: Renderer | None = None
     read_observation: ObservationReader | None = None
     """One observation in words, for a grounded describer (None: it reads verdicts only)."""
+    lexicon: Lexicon | None = None
+    """The objects its goals name, for a delexicalised describer (None: it cannot be)."""
 
     def __post_init__(self) -> None:
         if not self.splits or self.splits[0] != "train":

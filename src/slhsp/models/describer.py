@@ -14,10 +14,15 @@ sized by the describer section of the config, with the run's tokenizer (``data/t
 with its own tokenizer, to which ``<eop>`` is added; nothing is ever downloaded. The T5
 configuration and tokenizer are written next to the weights (``save_spec``), so a run folder
 rebuilds its describer without the original checkpoint.
+
+Beyond the paper, a delexicalised describer (``describer.delexicalize``) reads and writes the
+objects its goal names as placeholders (``<o1>``, ...: :mod:`slhsp.envs.lexicon`), filled back
+with the goal's words in what it writes; the placeholders are tokens added to its tokenizer.
 """
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -36,6 +41,7 @@ from slhsp.config import DescriberConfig
 from slhsp.data.batching import pad_sequences, padding_mask
 from slhsp.data.text import END_OF_PLAN
 from slhsp.envs.grounding import OK, Grounding, ObservationReader, grounding_text, verdict_of
+from slhsp.envs.lexicon import PLACEHOLDERS, Lexicon, Slot
 from slhsp.models.loss import LossOutput
 
 IGNORE = -100
@@ -80,9 +86,14 @@ class Describer(nn.Module):
         max_input_tokens: int,
         max_new_tokens: int,
         grounded: bool = False,
+        delexicalize: bool = False,
     ) -> None:
         super().__init__()
         self.grounded = grounded
+        self.delexicalize = delexicalize
+        # the environment's object names (EnvSpec.lexicon), set like the observation reader;
+        # a delexicalised describer needs it, the describer's class-level metrics read it
+        self.lexicon: Lexicon | None = None
         # the environment's observation in words, set by whoever builds or loads it for an
         # environment (a grounded describer's expert groundings are read with it)
         self.observation_reader: ObservationReader | None = None
@@ -96,7 +107,11 @@ class Describer(nn.Module):
 
     @classmethod
     def build(cls, config: DescriberConfig, tokenizer: PreTrainedTokenizerBase) -> Describer:
-        """A describer from scratch (run tokenizer) or from ``config.pretrained`` (its own)."""
+        """A describer from scratch (run tokenizer) or from ``config.pretrained`` (its own);
+        a delexicalised one adds the placeholder tokens to (a copy of) that tokenizer."""
+        if config.delexicalize and not config.pretrained:
+            tokenizer = copy.deepcopy(tokenizer)
+            tokenizer.add_tokens(list(PLACEHOLDERS))
         if config.pretrained:
             path = Path(config.pretrained)
             if not path.is_dir():
@@ -104,6 +119,8 @@ class Describer(nn.Module):
             tokenizer = AutoTokenizer.from_pretrained(str(path), local_files_only=True)
             if END_OF_PLAN not in tokenizer.get_vocab():
                 tokenizer.add_special_tokens({"additional_special_tokens": [END_OF_PLAN]})
+            if config.delexicalize:
+                tokenizer.add_tokens(list(PLACEHOLDERS))
             model = T5ForConditionalGeneration.from_pretrained(str(path), local_files_only=True)
             model.resize_token_embeddings(len(tokenizer))
         else:
@@ -121,7 +138,12 @@ class Describer(nn.Module):
             )
             model = T5ForConditionalGeneration(t5)
         return cls(
-            model, tokenizer, config.max_input_tokens, config.max_new_tokens, config.grounded
+            model,
+            tokenizer,
+            config.max_input_tokens,
+            config.max_new_tokens,
+            config.grounded,
+            config.delexicalize,
         )
 
     def save_spec(self, folder: Path) -> None:
@@ -143,9 +165,23 @@ class Describer(nn.Module):
             config.max_input_tokens,
             config.max_new_tokens,
             config.grounded,
+            config.delexicalize,
         )
 
     # ---- text <-> ids -------------------------------------------------------------------
+
+    def slots(self, goal: str) -> tuple[Slot, ...]:
+        """The objects of ``goal`` that become placeholders (none unless delexicalised)."""
+        if not self.delexicalize:
+            return ()
+        if self.lexicon is None:
+            raise RuntimeError(
+                "a delexicalised describer needs its environment's lexicon (EnvSpec.lexicon)"
+            )
+        return self.lexicon.slots(goal)
+
+    def _delexicalized(self, text: str, slots: tuple[Slot, ...]) -> str:
+        return self.lexicon.delexicalize(text, slots) if slots and self.lexicon else text
 
     def input_ids(
         self, goal: str, previous: Sequence[str], grounding: Grounding | None = None
@@ -153,7 +189,9 @@ class Describer(nn.Module):
         """Token ids of the input; the oldest instructions are dropped until it fits."""
         if self.grounded and grounding is None:
             grounding = Grounding(verdicts=("ok",) * len(previous))
-        previous = list(previous)
+        slots = self.slots(goal)
+        goal = self._delexicalized(goal, slots)
+        previous = [self._delexicalized(p, slots) for p in previous]
         dropped = 0
         while True:
             text = describer_input(goal, previous, dropped, grounding if self.grounded else None)
@@ -166,11 +204,12 @@ class Describer(nn.Module):
                 )
             previous, dropped = previous[1:], dropped + 1
 
-    def target_ids(self, instruction: str | None) -> list[int]:
-        """Token ids of the target: the instruction, or the end-of-plan token (None)."""
+    def target_ids(self, instruction: str | None, goal: str = "") -> list[int]:
+        """Token ids of the target: the instruction (its goal's objects as placeholders where
+        delexicalised), or the end-of-plan token (None)."""
         if instruction is None:
             return [self.end_id, self.eos_id]
-        ids = self.tokenizer(instruction)["input_ids"]
+        ids = self.tokenizer(self._delexicalized(instruction, self.slots(goal)))["input_ids"]
         return ids[: self.max_new_tokens - 1] + ids[-1:] if len(ids) > self.max_new_tokens else ids
 
     # ---- training -----------------------------------------------------------------------
@@ -232,15 +271,24 @@ class Describer(nn.Module):
         inputs = [
             self.input_ids(g, p, c) for g, p, c in zip(goals, previous, contexts, strict=True)
         ]
-        texts = self._generate(inputs, sample)
+        slots = [self.slots(g) for g in goals]
+        generated = self._generate(inputs, sample)
+        texts = [self._filled(t, s) for t, s in zip(generated, slots, strict=True)]
         avoided = avoid if avoid is not None else [None] * len(goals)
         again = [i for i, (t, a) in enumerate(zip(texts, avoided, strict=True)) if a and t == a]
         if again:
             beams = self._generate([inputs[i] for i in again], False, ALTERNATIVES)
             for k, i in enumerate(again):
                 candidates = beams[k * ALTERNATIVES : (k + 1) * ALTERNATIVES]
-                texts[i] = next((t for t in candidates if t != avoided[i]), None)
+                filled = (self._filled(t, slots[i]) for t in candidates)
+                texts[i] = next((t for t in filled if t != avoided[i]), None)
         return texts
+
+    def _filled(self, text: str | None, slots: tuple[Slot, ...]) -> str | None:
+        """``text`` with its placeholders filled back (as it is where not delexicalised)."""
+        if text is None or not self.delexicalize or self.lexicon is None:
+            return text
+        return self.lexicon.relexicalize(text, slots)
 
     def _generate(self, inputs: list[list[int]], sample: bool, beams: int = 1) -> list[str | None]:
         """``beams`` candidate texts per input, best first (greedy when 1, unless ``sample``)."""

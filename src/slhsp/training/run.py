@@ -34,6 +34,7 @@ from slhsp.config import Config, read_run_config
 from slhsp.data.text import load_tokenizer
 from slhsp.envs.base import ActionSpace, ObservationSpec
 from slhsp.envs.grounding import ObservationReader
+from slhsp.envs.lexicon import Lexicon
 from slhsp.models.describer import Describer
 from slhsp.models.prior import SkillPrior
 from slhsp.models.separator import Separator
@@ -125,6 +126,17 @@ def observation_reader(env: str, observation: ObservationSpec) -> ObservationRea
     except ValueError:
         return None
     return spec.read_observation if spec.observation == observation else None
+
+
+def environment_lexicon(env: str) -> Lexicon | None:
+    """The environment's object names in its texts (``EnvSpec.lexicon``); None where it has
+    none or is unknown."""
+    from slhsp.registry import find_env
+
+    try:
+        return find_env(env).lexicon
+    except ValueError:
+        return None
 
 
 def write_json(path: Path, value: Any) -> None:
@@ -278,6 +290,7 @@ def load_models(
     if loaded["describer"] is not None:
         reader = observation_reader(config.data.env, spaces.observation)
         loaded["describer"].observation_reader = reader
+        loaded["describer"].lexicon = environment_lexicon(config.data.env)
     threshold = boundary_threshold(run_dir) if (run_dir / BOUNDARY).is_file() else 0.5
     return RunModels(config, spaces, tokenizer, **loaded, boundary_threshold=threshold)
 

@@ -91,6 +91,7 @@ from slhsp.training.run import (
     build_prior,
     build_separator,
     build_skills,
+    environment_lexicon,
     environment_spaces,
     observation_reader,
     read_json,
@@ -794,7 +795,7 @@ def describer_examples(
             examples.append(
                 DescriberExample(
                     tuple(describer.input_ids(episode.goal, plans[:j], grounding)),
-                    tuple(describer.target_ids(target)),
+                    tuple(describer.target_ids(target, episode.goal)),
                 )
             )
             if grounding is not None and target is not None and rng.random() < retry_fraction:
@@ -803,7 +804,7 @@ def describer_examples(
                 examples.append(
                     DescriberExample(
                         tuple(describer.input_ids(episode.goal, plans[: j + 1], retry)),
-                        tuple(describer.target_ids(target)),
+                        tuple(describer.target_ids(target, episode.goal)),
                     )
                 )
     return examples
@@ -836,6 +837,12 @@ def describer_job(run: Run) -> StageJob:
     seed_initialisation(run, "describer")
     describer = Describer.build(cfg.describer, run.tokenizer)
     describer.observation_reader = observation_reader(cfg.data.env, run.spaces.observation)
+    describer.lexicon = environment_lexicon(cfg.data.env)
+    if cfg.describer.delexicalize and describer.lexicon is None:
+        raise RunError(
+            f"describer.delexicalize: environment {cfg.data.env!r} has no lexicon of the "
+            "objects its goals name (alfred has one); set describer.delexicalize=false"
+        )
     examples = describer_examples(describer, annotated, cfg.describer.retry_fraction, cfg.seed)
 
     def collate(items: list[DescriberExample]) -> dict[str, torch.Tensor]:

@@ -324,13 +324,39 @@ def describer_metrics(
         [normalize_text(p) for p in plan] == [normalize_text(s.plan_text or "") for s in e.subtasks]
         for plan, e in zip(plans, episodes, strict=True)
     ]
+    named = _class_matches(describer, predicted, targets, kinds)
     return {
+        **named,
         "exact_match": float(np.mean(instruction)) if instruction else float("nan"),
         "end_of_plan_accuracy": float(np.mean(ending)) if ending else float("nan"),
         "exact_match_with_end": float(np.mean(matches)) if matches else float("nan"),
         "plan_exact_match": float(np.mean(whole)) if whole else float("nan"),
         "instructions": float(len(instruction)),
         **{f"exact_match/{kind}": float(np.mean(v)) for kind, v in sorted(by_kind.items())},
+    }
+
+
+def _class_matches(
+    describer: Describer,
+    predicted: Sequence[str | None],
+    targets: Sequence[str | None],
+    kinds: Sequence[str | None],
+) -> dict[str, float]:
+    """Share of instructions whose objects (the environment's lexicon) are the target's, in
+    order, overall and per subtask kind; none without a lexicon."""
+    lexicon = describer.lexicon
+    if lexicon is None:
+        return {}
+    by_kind: dict[str, list[bool]] = defaultdict(list)
+    for p, t, kind in zip(predicted, targets, kinds, strict=True):
+        if t is not None and kind is not None:
+            by_kind[kind].append(p is not None and lexicon.named(p) == lexicon.named(t))
+    every = [m for v in by_kind.values() for m in v]
+    if not every:
+        return {}
+    return {
+        "class_match": float(np.mean(every)),
+        **{f"class_match/{kind}": float(np.mean(v)) for kind, v in sorted(by_kind.items())},
     }
 
 

@@ -218,6 +218,21 @@ def mentioned_classes(text: str, present: Collection[str] | None = None) -> list
     return [min(names) for _, _, names in _mentions(_WORD.findall(text.lower()), present)]
 
 
+def mention_spans(text: str) -> list[tuple[int, int, str, frozenset[str]]]:
+    """(start, end, phrase, classes) of each class ``text`` names: character offsets into
+    ``text``, and the phrase as ``VOCABULARY`` knows it (singular where ``text`` has a plural)."""
+    words = list(_WORD.finditer(text.lower()))
+    spans = []
+    for first, end, names in _mentions([w.group() for w in words], None):
+        phrase = " ".join(w.group() for w in words[first:end])
+        for known in (phrase, phrase[:-1], phrase[:-2]):
+            if known in VOCABULARY:
+                phrase = known
+                break
+        spans.append((words[first].start(), words[end - 1].end(), phrase, names))
+    return spans
+
+
 def _mentions(
     words: list[str], present: Collection[str] | None
 ) -> list[tuple[int, int, frozenset[str]]]:

@@ -123,6 +123,7 @@ def _render(
 
 def _spec() -> EnvSpec:
     from slhsp.envs.alfred.env import ACTION_SPACE, OBSERVATION_SPEC
+    from slhsp.envs.alfred.lexicon import LEXICON
     from slhsp.envs.alfred.observed import read_observation
 
     settings: dict[str, Any] = {"skip_bad": True}
@@ -141,6 +142,7 @@ def _spec() -> EnvSpec:
         data_settings={split: settings for split in SPLITS},
         render=_render,
         read_observation=read_observation,
+        lexicon=LEXICON,
     )
 
 
