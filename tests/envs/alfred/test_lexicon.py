@@ -6,14 +6,15 @@ from slhsp.envs.alfred.lexicon import LEXICON
 from slhsp.envs.alfred.spec import ALFRED, ALFRED_FEATURES
 
 
-def test_slots_are_the_unambiguous_classes_of_the_goal_in_order() -> None:
+def test_slots_are_the_objects_of_the_goal_in_order() -> None:
     slots = LEXICON.slots("Heat a tomato and place it in a bin with another tomato.")
     assert [(s.placeholder, s.key, s.words, s.name) for s in slots] == [
         ("<o1>", "Tomato", "tomato", "tomato"),
         ("<o2>", "GarbageCan", "bin", "garbage can"),
     ]
-    # "lamp" may be a desk or a floor lamp: no slot
-    assert [s.key for s in LEXICON.slots("Look at a mug under a lamp.")] == ["Mug"]
+    # "lamp" may be a desk or a floor lamp: its slot has both
+    lamp = LEXICON.slots("Look at a mug under a lamp.")[1]
+    assert (lamp.key, lamp.words, lamp.name) == ("DeskLamp|FloorLamp", "lamp", "lamp")
     assert LEXICON.slots("Turn around twice.") == ()
 
 
@@ -38,6 +39,10 @@ def test_placeholders_are_filled_with_the_goal_words_or_in_a_go_to_the_class_nam
     assert LEXICON.relexicalize("Go to the <o2>", slots) == "Go to the garbage can"
     # a placeholder without a slot is left out
     assert LEXICON.relexicalize("pick up the <o3>", slots) == "pick up the"
+    # a slot of two classes keeps the goal's words (the navigators read them in the scene)
+    lamp = LEXICON.slots("Look at a mug under a lamp.")
+    assert LEXICON.delexicalize("Go to the floor lamp", lamp) == "Go to the <o2>"
+    assert LEXICON.relexicalize("Go to the <o2>", lamp) == "Go to the lamp"
 
 
 def test_delexicalised_text_round_trips_to_the_goal_words() -> None:

@@ -50,6 +50,14 @@ def test_the_pose_navigator_goes_to_the_expert_target_pose(env: AlfredEnv) -> No
     assert env.subgoals_completed() == 1
 
 
+def test_a_go_to_in_other_words_names_the_class_the_scene_has(env: AlfredEnv) -> None:
+    # the annotators' words (and a delexicalised describer's goal words) are read against
+    # the scene's classes; a class's own name stays that class
+    assert env.is_navigation("Go to the kitchen counter")
+    assert env.navigate("Go to the kitchen counter") == env.navigate("Go to the counter")
+    assert env.navigation_refusal("Go to the lamp") == "absent"
+
+
 def test_the_scene_navigator_marks_the_instance_for_the_interaction(
     toy_library: SceneLibrary,
 ) -> None:

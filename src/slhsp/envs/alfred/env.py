@@ -31,6 +31,7 @@ import numpy as np
 from slhsp.data.episode import NO_ARGUMENT, Episode
 from slhsp.envs.alfred.actions import ACTIONS, INTERACTIONS, STOP, execute
 from slhsp.envs.alfred.goals import goal_conditions, goal_satisfied
+from slhsp.envs.alfred.mentions import mention_spans
 from slhsp.envs.alfred.navigator import path_to_pose
 from slhsp.envs.alfred.objects import CLASS_ID, CLASSES, lookup_class
 from slhsp.envs.alfred.paths import TrialRef
@@ -207,7 +208,7 @@ class AlfredEnv(Environment):
 
     def is_navigation(self, text: str) -> bool:
         """Whether ``text`` is a "Go to the X" instruction naming a known class."""
-        return text.strip().lower().startswith("go to") and _goto_class(text) is not None
+        return text.strip().lower().startswith("go to") and self._goto_class(text) is not None
 
     def replay(self, episode: Episode, until_step: int) -> np.ndarray:
         """Reset to ``episode`` and execute its first ``until_step`` expert actions; they do not
@@ -251,7 +252,7 @@ class AlfredEnv(Environment):
         ``scene`` navigator goes to what that one acts on). None when ``target`` names no class
         or no pose can be reached.
         """
-        name = _goto_class(target)
+        name = self._goto_class(target)
         if name is None:
             return None
         state = self.state
@@ -272,12 +273,31 @@ class AlfredEnv(Environment):
     def navigation_refusal(self, text: str) -> str:
         """``absent`` when no object of the class ``text`` names is in the scene, else
         ``unreachable``."""
-        name = _goto_class(text)
+        name = self._goto_class(text)
         if name is None:
             return "absent"
         state = self.state
         present = np.isin(state.classes[state.active], list(target_classes(name)))
         return "unreachable" if bool(present.any()) else "absent"
+
+    def _goto_class(self, text: str) -> str | None:
+        """The class a navigation instruction names: a class's own name where the scene has
+        it; else, in a "Go to the X", the class the scene has among those X's words can mean
+        ("the lamp": the scene's floor lamp; "the kitchen counter": the counter); else the
+        class named (absent from the scene) or None."""
+        name, words = _goto_words(text)
+        if not text.strip().lower().startswith("go to"):
+            return name
+        state = self.state
+        present = {CLASSES[c] for c in np.unique(state.classes[state.active])}
+        if name in present:
+            return name
+        # X must be one name and nothing else: "Go to the fridge, open the door" is no Go to
+        spans = [(a, b, c) for a, b, _, c in mention_spans(words) if (a, b) == (0, len(words))]
+        meant = sorted(spans[0][2] & present) if spans else []
+        if meant:
+            return meant[0]
+        return name if name is not None or not spans else min(spans[0][2])
 
     def _next_goto(self, classes: set[int]) -> Subgoal | None:
         """The first GotoLocation of the expert plan not yet reached whose class is one of
@@ -300,12 +320,12 @@ class AlfredEnv(Environment):
         return self._done
 
 
-def _goto_class(text: str) -> str | None:
-    """The class a navigation instruction names ("Go to the X", or just X)."""
+def _goto_words(text: str) -> tuple[str | None, str]:
+    """(the class X names by its own or human name, else None; X) of "Go to the X" (or X)."""
     text = text.strip().rstrip(".")
     lowered = text.lower()
     for prefix in ("go to the ", "go to a ", "go to "):
         if lowered.startswith(prefix):
             text = text[len(prefix) :]
             break
-    return lookup_class(text)
+    return lookup_class(text), text
