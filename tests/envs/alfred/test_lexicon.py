@@ -12,9 +12,8 @@ def test_slots_are_the_objects_of_the_goal_in_order() -> None:
         ("<o1>", "Tomato", "tomato", "tomato"),
         ("<o2>", "GarbageCan", "bin", "garbage can"),
     ]
-    # "lamp" may be a desk or a floor lamp: its slot has both
-    lamp = LEXICON.slots("Look at a mug under a lamp.")[1]
-    assert (lamp.key, lamp.words, lamp.name) == ("DeskLamp|FloorLamp", "lamp", "lamp")
+    # "lamp" may be a desk or a floor lamp: no slot
+    assert [s.key for s in LEXICON.slots("Look at a mug under a lamp.")] == ["Mug"]
     assert LEXICON.slots("Turn around twice.") == ()
 
 
@@ -39,10 +38,6 @@ def test_placeholders_are_filled_with_the_goal_words_or_in_a_go_to_the_class_nam
     assert LEXICON.relexicalize("Go to the <o2>", slots) == "Go to the garbage can"
     # a placeholder without a slot is left out
     assert LEXICON.relexicalize("pick up the <o3>", slots) == "pick up the"
-    # a slot of two classes keeps the goal's words (the navigators read them in the scene)
-    lamp = LEXICON.slots("Look at a mug under a lamp.")
-    assert LEXICON.delexicalize("Go to the floor lamp", lamp) == "Go to the <o2>"
-    assert LEXICON.relexicalize("Go to the <o2>", lamp) == "Go to the lamp"
 
 
 def test_delexicalised_text_round_trips_to_the_goal_words() -> None:

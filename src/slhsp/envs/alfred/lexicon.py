@@ -1,12 +1,11 @@
 """ALFRED's object names in goals and instructions (:class:`slhsp.envs.lexicon.Lexicon`).
 
-A slot is an object the goal names: the classes its words can mean ("tomato": Tomato; "lamp":
-DeskLamp or FloorLamp), its key those classes joined by ``|``. In an instruction, any words
-that can mean one of a slot's classes are its mention ("the trash can" for the goal's "bin",
-"the desk lamp" for its "lamp"). Filling a placeholder back uses the goal's words, except in a
-navigation instruction ("Go to the X") of a one-class slot, which gets the class's own name as
-the plan templates have it (the navigators read other words against the scene's classes: "Go to
-the lamp" goes to the lamp the scene has).
+A slot is an object class the goal names with words of that class only ("tomato", "bin"; not
+"lamp", which may be a desk or a floor lamp: slots of such words, tried in session 13, let the
+small describer confuse its two placeholders, "pick up the laptop from the lamp"). In an
+instruction, any words that can mean the slot's class are its mention ("the trash can" for the
+goal's "bin"). Filling a placeholder back uses the goal's words, except in a navigation
+instruction ("Go to the X"), which gets the class's own name as the plan templates have it.
 """
 
 from __future__ import annotations
@@ -28,11 +27,11 @@ class AlfredLexicon:
         """The classes ``goal`` names unambiguously, in order of first mention."""
         slots: list[Slot] = []
         for _, _, phrase, names in mention_spans(goal):
-            if len(slots) == len(PLACEHOLDERS) or any(_classes(s) & names for s in slots):
+            if len(names) != 1 or len(slots) == len(PLACEHOLDERS):
                 continue
-            key = "|".join(sorted(names))
-            name = HUMAN_NAMES[min(names)] if len(names) == 1 else phrase
-            slots.append(Slot(PLACEHOLDERS[len(slots)], key, phrase, name))
+            (name,) = names
+            if all(s.key != name for s in slots):
+                slots.append(Slot(PLACEHOLDERS[len(slots)], name, phrase, HUMAN_NAMES[name]))
         return tuple(slots)
 
     def delexicalize(self, text: str, slots: tuple[Slot, ...]) -> str:
@@ -42,7 +41,7 @@ class AlfredLexicon:
         pieces: list[str] = []
         last = 0
         for start, end, _, names in mention_spans(text):
-            slot = next((s for s in slots if _classes(s) & names), None)
+            slot = next((s for s in slots if s.key in names), None)
             if slot is not None:
                 pieces += [text[last:start], slot.placeholder]
                 last = end
@@ -58,7 +57,7 @@ class AlfredLexicon:
             slot = by_placeholder.get(match.group())
             if slot is None:
                 return " "
-            return f" {slot.name if navigation and '|' not in slot.key else slot.words} "
+            return f" {slot.name if navigation else slot.words} "
 
         filled = _PLACEHOLDER.sub(fill, text)
         return re.sub(r"\s+([.,;:!?])", r"\1", re.sub(r"\s+", " ", filled)).strip()
@@ -66,10 +65,6 @@ class AlfredLexicon:
     def named(self, text: str) -> tuple[str, ...]:
         """The classes ``text`` names, in order."""
         return tuple(mentioned_classes(text))
-
-
-def _classes(slot: Slot) -> frozenset[str]:
-    return frozenset(slot.key.split("|"))
 
 
 LEXICON = AlfredLexicon()
