@@ -208,7 +208,8 @@ class AlfredEnv(Environment):
 
     def is_navigation(self, text: str) -> bool:
         """Whether ``text`` is a "Go to the X" instruction naming a known class."""
-        return text.strip().lower().startswith("go to") and self._goto_class(text) is not None
+        named = _goto_class(text, self.state)
+        return text.strip().lower().startswith("go to") and named is not None
 
     def replay(self, episode: Episode, until_step: int) -> np.ndarray:
         """Reset to ``episode`` and execute its first ``until_step`` expert actions; they do not
@@ -252,7 +253,7 @@ class AlfredEnv(Environment):
         ``scene`` navigator goes to what that one acts on). None when ``target`` names no class
         or no pose can be reached.
         """
-        name = self._goto_class(target)
+        name = _goto_class(target, self.state)
         if name is None:
             return None
         state = self.state
@@ -273,31 +274,12 @@ class AlfredEnv(Environment):
     def navigation_refusal(self, text: str) -> str:
         """``absent`` when no object of the class ``text`` names is in the scene, else
         ``unreachable``."""
-        name = self._goto_class(text)
+        name = _goto_class(text, self.state)
         if name is None:
             return "absent"
         state = self.state
         present = np.isin(state.classes[state.active], list(target_classes(name)))
         return "unreachable" if bool(present.any()) else "absent"
-
-    def _goto_class(self, text: str) -> str | None:
-        """The class a navigation instruction names: a class's own name where the scene has
-        it; else, in a "Go to the X", the class the scene has among those X's words can mean
-        ("the lamp": the scene's floor lamp; "the kitchen counter": the counter); else the
-        class named (absent from the scene) or None."""
-        name, words = _goto_words(text)
-        if not text.strip().lower().startswith("go to"):
-            return name
-        state = self.state
-        present = {CLASSES[c] for c in np.unique(state.classes[state.active])}
-        if name in present:
-            return name
-        # X must be one name and nothing else: "Go to the fridge, open the door" is no Go to
-        spans = [(a, b, c) for a, b, _, c in mention_spans(words) if (a, b) == (0, len(words))]
-        meant = sorted(spans[0][2] & present) if spans else []
-        if meant:
-            return meant[0]
-        return name if name is not None or not spans else min(spans[0][2])
 
     def _next_goto(self, classes: set[int]) -> Subgoal | None:
         """The first GotoLocation of the expert plan not yet reached whose class is one of
@@ -318,6 +300,25 @@ class AlfredEnv(Environment):
     def done(self) -> bool:
         """Whether the episode has ended (Stop or a limit)."""
         return self._done
+
+
+def _goto_class(text: str, state: State) -> str | None:
+    """The class a navigation instruction names: a class's own name where the scene has
+    it; else, in a "Go to the X", the class the scene has among those X's words can mean
+    ("the lamp": the scene's floor lamp; "the kitchen counter": the counter); else the
+    class named (absent from the scene) or None."""
+    name, words = _goto_words(text)
+    if not text.strip().lower().startswith("go to"):
+        return name
+    present = {CLASSES[c] for c in np.unique(state.classes[state.active])}
+    if name in present:
+        return name
+    # X must be one name and nothing else: "Go to the fridge, open the door" is no Go to
+    spans = [(a, b, c) for a, b, _, c in mention_spans(words) if (a, b) == (0, len(words))]
+    meant = sorted(spans[0][2] & present) if spans else []
+    if meant:
+        return meant[0]
+    return name if name is not None or not spans else min(spans[0][2])
 
 
 def _goto_words(text: str) -> tuple[str | None, str]:
