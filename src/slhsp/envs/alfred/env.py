@@ -208,8 +208,9 @@ class AlfredEnv(Environment):
 
     def is_navigation(self, text: str) -> bool:
         """Whether ``text`` is a "Go to the X" instruction naming a known class."""
-        named = _goto_class(text, self.state)
-        return text.strip().lower().startswith("go to") and named is not None
+        if not text.strip().lower().startswith("go to"):
+            return False
+        return _goto_class(text, self.state) is not None
 
     def replay(self, episode: Episode, until_step: int) -> np.ndarray:
         """Reset to ``episode`` and execute its first ``until_step`` expert actions; they do not
