@@ -32,6 +32,8 @@ from torch import Tensor, nn
 from transformers import (
     AutoTokenizer,
     GenerationConfig,
+    LogitsProcessor,
+    LogitsProcessorList,
     PreTrainedTokenizerBase,
     T5Config,
     T5ForConditionalGeneration,
@@ -272,12 +274,15 @@ class Describer(nn.Module):
             self.input_ids(g, p, c) for g, p, c in zip(goals, previous, contexts, strict=True)
         ]
         slots = [self.slots(g) for g in goals]
-        generated = self._generate(inputs, sample)
+        banned = [self._unfilled_placeholders(s) for s in slots]
+        generated = self._generate(inputs, sample, banned=banned)
         texts = [self._filled(t, s) for t, s in zip(generated, slots, strict=True)]
         avoided = avoid if avoid is not None else [None] * len(goals)
         again = [i for i, (t, a) in enumerate(zip(texts, avoided, strict=True)) if a and t == a]
         if again:
-            beams = self._generate([inputs[i] for i in again], False, ALTERNATIVES)
+            beams = self._generate(
+                [inputs[i] for i in again], False, ALTERNATIVES, [banned[i] for i in again]
+            )
             for k, i in enumerate(again):
                 candidates = beams[k * ALTERNATIVES : (k + 1) * ALTERNATIVES]
                 filled = (self._filled(t, slots[i]) for t in candidates)
@@ -290,9 +295,26 @@ class Describer(nn.Module):
             return text
         return self.lexicon.relexicalize(text, slots)
 
-    def _generate(self, inputs: list[list[int]], sample: bool, beams: int = 1) -> list[str | None]:
-        """``beams`` candidate texts per input, best first (greedy when 1, unless ``sample``)."""
+    def _unfilled_placeholders(self, slots: tuple[Slot, ...]) -> list[int]:
+        """The ids of the placeholders the goal has no slot for (none unless delexicalised):
+        what they stand for is unknown, so they are not written."""
+        if not self.delexicalize:
+            return []
+        return [int(self.tokenizer.convert_tokens_to_ids(p)) for p in PLACEHOLDERS[len(slots) :]]
+
+    def _generate(
+        self,
+        inputs: list[list[int]],
+        sample: bool,
+        beams: int = 1,
+        banned: list[list[int]] | None = None,
+    ) -> list[str | None]:
+        """``beams`` candidate texts per input, best first (greedy when 1, unless ``sample``),
+        never writing the token ids ``banned`` for that input."""
         device = next(self.model.parameters()).device
+        processors = LogitsProcessorList()
+        if banned and any(banned):
+            processors.append(_BannedPerRow(banned, beams))
         batch = self.collate_texts(inputs)
         generation = GenerationConfig(
             max_new_tokens=self.max_new_tokens,
@@ -307,6 +329,7 @@ class Describer(nn.Module):
             input_ids=batch["input_ids"].to(device),
             attention_mask=batch["attention_mask"].to(device),
             generation_config=generation,
+            logits_processor=processors,
         )
         return [self._text(row[1:].tolist()) for row in out]
 
@@ -316,3 +339,18 @@ class Describer(nn.Module):
         stop = [i for i, token in enumerate(ids) if token in (self.eos_id, self.end_id)]
         kept = ids[: stop[0]] if stop else ids
         return self.tokenizer.decode(kept, skip_special_tokens=True).strip()
+
+
+class _BannedPerRow(LogitsProcessor):
+    """Token ids that row ``b`` of a batch (``beams`` rows per input) must not write."""
+
+    def __init__(self, banned: list[list[int]], beams: int) -> None:
+        self.banned = banned
+        self.beams = beams
+
+    def __call__(self, input_ids: torch.LongTensor, scores: torch.FloatTensor) -> torch.FloatTensor:
+        for row in range(scores.shape[0]):
+            ids = self.banned[row // self.beams]
+            if ids:
+                scores[row, ids] = -float("inf")
+        return scores

@@ -13,6 +13,7 @@ one of them can be acted on:
   alternative class in or on an X, else in or on a place the instruction names, else in sight
   rather than shut away; then those with a landmark the instruction names in reach from some
   pose ("the knife next to the apple");
+- where the scene has no X, what the next instruction acts on, read without X;
 - the pose: with a word of two meanings ("knife") where an instance of each is in reach, where
   some pose has both; else where a companion is in reach too, where some pose allows: a sink
   basin's faucet, a named landmark, and what the step after may act on at the same place (the
@@ -64,7 +65,11 @@ def scene_path(state: State, name: str, following: str | None) -> list[int] | No
     present = {CLASSES[c] for c in np.unique(state.classes[state.active])}
     cut = {SLICED_PARENT[p] for p in present if p in SLICED_PARENT}
     held = CLASSES[int(state.classes[state.held])] if state.held >= 0 else None
-    target = acted_on(following, present | cut, name, held) if following else None
+    # a Go to whose class the scene lacks names no destination: the next instruction alone
+    # says what to have in reach ("Go to the desk lamp" before "Turn on the lamp": the floor
+    # lamp)
+    destination = name if any(CLASSES[c] in present for c in classes) else None
+    target = acted_on(following, present | cut, destination, held) if following else None
     candidates: list[int] = []
     if target is not None:
         near = {CLASS_ID[n] for n in target.near}
