@@ -208,6 +208,12 @@ class AgentConfig(_Section):
     repeat_after_ok: bool = Field(
         False, description="grounded describer: may write again an instruction that ended ok"
     )
+    # not in the paper: ALFRED's agents interact through a mask on the frame, so they can only
+    # act on what they see; here an interaction's object class is restricted to those the
+    # observation shows (where the environment can read them: EnvSpec.seen_arguments)
+    arguments_in_view: bool = Field(
+        False, description="interactions act only on object classes the observation shows"
+    )
 
 
 class Config(_Section):

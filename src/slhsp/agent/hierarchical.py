@@ -24,6 +24,7 @@ from pathlib import Path
 import torch
 
 from slhsp.agent.lockstep import LockstepAgent
+from slhsp.agent.parts import arguments_in_view
 from slhsp.agent.planners import DescriberPlanner
 from slhsp.agent.separator import SeparatorTerminator
 from slhsp.agent.skills import SkillController
@@ -63,6 +64,7 @@ class HierarchicalAgent(LockstepAgent):
             config,
             chosen if chosen is not None else models.boundary_threshold,
             device,
+            arguments_in_view(models, config),
         )
         self.models = models
 

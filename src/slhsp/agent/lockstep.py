@@ -45,6 +45,7 @@ from slhsp.config import AgentConfig
 from slhsp.data.episode import NO_ARGUMENT, Episode
 from slhsp.envs.base import ActionSpace, ObservationSpec
 from slhsp.envs.grounding import GroundingMemory
+from slhsp.envs.spec import SeenArguments
 
 
 def grounding_memories(planner: Planner, count: int) -> list[GroundingMemory] | None:
@@ -101,8 +102,11 @@ class LockstepAgent:
         config: AgentConfig,
         threshold: float,
         device: str | torch.device = "cpu",
+        seen_arguments: SeenArguments | None = None,
     ) -> None:
         self.planner = planner
+        # agent.arguments_in_view: the classes each observation shows (None: any class)
+        self.seen_arguments = seen_arguments
         self.controller = controller
         self.terminator = terminator
         self.space = space
@@ -260,7 +264,12 @@ class LockstepAgent:
         chosen = action_logits[:, 0].argmax(-1)
         chosen_args = torch.full_like(chosen, NO_ARGUMENT)
         if argument_logits is not None:
-            greedy = argument_logits[:, 0].argmax(-1)
+            scores = argument_logits[:, 0]
+            if self.seen_arguments is not None:
+                seen = self.seen_arguments(observations)
+                seen |= ~seen.any(-1, keepdim=True)  # nothing seen: any class
+                scores = scores.masked_fill(~seen, float("-inf"))
+            greedy = scores.argmax(-1)
             chosen_args = torch.where(self.takes_argument[chosen], greedy, chosen_args)
         chosen, chosen_args, forced = with_forced(
             chosen, chosen_args, rows, forced_actions, forced_arguments

@@ -26,11 +26,14 @@ import torch
 from torch import Tensor
 
 from slhsp.agent.policy import Predictions, Prefix
+from slhsp.config import AgentConfig
 from slhsp.data.episode import NO_ARGUMENT, Episode
 from slhsp.envs.base import ObservationSpec
 from slhsp.envs.grounding import Grounding, ObservationReader
+from slhsp.envs.spec import SeenArguments
 from slhsp.models.blocks import KVCache
 from slhsp.training.examples import StepsExample, collate_steps, segment_ids
+from slhsp.training.run import RunModels, seen_arguments_reader
 
 
 @dataclass
@@ -216,6 +219,14 @@ def prefix_batch(
         lengths=lengths,
         texts=texts,
     )
+
+
+def arguments_in_view(models: RunModels, config: AgentConfig) -> SeenArguments | None:
+    """What restricts an interaction's object class (``agent.arguments_in_view``): the
+    classes the run's environment reads in each observation; None: any class."""
+    if not config.arguments_in_view:
+        return None
+    return seen_arguments_reader(models.config.data.env, models.spaces.observation)
 
 
 def observation_tensor(

@@ -25,7 +25,13 @@ from torch import Tensor
 
 from slhsp.agent.instructions import check_source, subtask_texts
 from slhsp.agent.lockstep import LockstepAgent
-from slhsp.agent.parts import ControllerRows, NoTerminator, PrefixBatch, Terminator
+from slhsp.agent.parts import (
+    ControllerRows,
+    NoTerminator,
+    PrefixBatch,
+    Terminator,
+    arguments_in_view,
+)
 from slhsp.agent.planners import DescriberPlanner, GoalPlanner
 from slhsp.agent.policy import Predictions, TeacherForced
 from slhsp.agent.separator import SeparatorTerminator
@@ -187,7 +193,7 @@ def baseline_agent(
     threshold = chosen if chosen is not None else models.boundary_threshold
     return LockstepAgent(
         planner, controller, terminator, models.spaces.action, models.spaces.observation,
-        config, threshold, device,
+        config, threshold, device, arguments_in_view(models, config),
     )  # fmt: skip
 
 

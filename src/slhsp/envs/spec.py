@@ -13,12 +13,15 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from slhsp.data.episode import Episode, Subtask
 from slhsp.envs.base import ActionSpace, Environment, ObservationSpec
 from slhsp.envs.grounding import ObservationReader
 from slhsp.envs.lexicon import Lexicon
+
+if TYPE_CHECKING:
+    from torch import Tensor
 
 Log = Callable[[str], None]
 
@@ -35,6 +38,10 @@ class DataRequest:
     settings: Mapping[str, Any] = field(default_factory=dict)
     layout: str = "auto"  # the store's layout (slhsp.data.store.LAYOUTS)
 
+
+SeenArguments = Callable[["Tensor"], "Tensor"]
+"""Observations [B, *obs] (as the networks read them) -> bool [B, num_arguments]: the object
+classes each observation shows, the ones an interaction can point at."""
 
 Renderer = Callable[[Episode, Sequence[tuple[int, int]], Sequence[Subtask], str, Path,
                      str | None], None]  # fmt: skip
@@ -81,6 +88,9 @@ class EnvSpec:
     """One observation in words, for a grounded describer (None: it reads verdicts only)."""
     lexicon: Lexicon | None = None
     """The objects its goals name, for a delexicalised describer (None: it cannot be)."""
+    seen_arguments: SeenArguments | None = None
+    """The argument classes an observation shows, for ``agent.arguments_in_view`` (None: it
+    has no such reading, and arguments are never restricted)."""
 
     def __post_init__(self) -> None:
         if not self.splits or self.splits[0] != "train":

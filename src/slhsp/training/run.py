@@ -35,6 +35,7 @@ from slhsp.data.text import load_tokenizer
 from slhsp.envs.base import ActionSpace, ObservationSpec
 from slhsp.envs.grounding import ObservationReader
 from slhsp.envs.lexicon import Lexicon
+from slhsp.envs.spec import SeenArguments
 from slhsp.models.describer import Describer
 from slhsp.models.prior import SkillPrior
 from slhsp.models.separator import Separator
@@ -126,6 +127,18 @@ def observation_reader(env: str, observation: ObservationSpec) -> ObservationRea
     except ValueError:
         return None
     return spec.read_observation if spec.observation == observation else None
+
+
+def seen_arguments_reader(env: str, observation: ObservationSpec) -> SeenArguments | None:
+    """The argument classes an observation shows (``EnvSpec.seen_arguments``); None where
+    the environment has no such reading or the run's observations are not its own."""
+    from slhsp.registry import find_env
+
+    try:
+        spec = find_env(env)
+    except ValueError:
+        return None
+    return spec.seen_arguments if spec.observation == observation else None
 
 
 def environment_lexicon(env: str) -> Lexicon | None:

@@ -1,4 +1,5 @@
-"""The symbolic ALFRED observation in words, for a grounded describer
+"""The symbolic ALFRED observation read for the agent: the classes it shows
+(``EnvSpec.seen_arguments``), and in words, for a grounded describer
 (``EnvSpec.read_observation``): each seen movable object by its human name with the receptacle
 it is in or on (the names of the plan's "Go to the X" templates); what the agent holds; whether
 the last action failed. Furniture and appliances are left out: where a movable lies names its
@@ -9,8 +10,10 @@ would triple the describer's input. Layout of the observation: :mod:`slhsp.envs.
 from __future__ import annotations
 
 import numpy as np
+import torch
+from torch import Tensor
 
-from slhsp.envs.alfred.objects import CLASSES, IS_MOVABLE, human_name
+from slhsp.envs.alfred.objects import CLASSES, IS_MOVABLE, NUM_CLASSES, human_name
 from slhsp.envs.grounding import Observed
 
 CLASS, RECEPTACLE, FAILED = 0, 12, 13
@@ -36,3 +39,11 @@ def read_observation(observation: np.ndarray) -> Observed:
         holding=human_name(CLASSES[held]) if held >= 0 else None,
         failed=bool(rows[0, FAILED]),
     )
+
+
+def seen_arguments(observations: Tensor) -> Tensor:
+    """The classes each observation [B, 32, 14] shows (its object rows): bool [B, classes]."""
+    classes = observations[:, 1:, CLASS].long()  # class id + 1, 0 = an empty row
+    seen = torch.zeros(classes.shape[0], NUM_CLASSES + 1, dtype=torch.bool, device=classes.device)
+    seen.scatter_(1, classes, True)
+    return seen[:, 1:]

@@ -124,7 +124,7 @@ def _render(
 def _spec() -> EnvSpec:
     from slhsp.envs.alfred.env import ACTION_SPACE, OBSERVATION_SPEC
     from slhsp.envs.alfred.lexicon import LEXICON
-    from slhsp.envs.alfred.observed import read_observation
+    from slhsp.envs.alfred.observed import read_observation, seen_arguments
 
     settings: dict[str, Any] = {"skip_bad": True}
     return EnvSpec(
@@ -143,6 +143,7 @@ def _spec() -> EnvSpec:
         render=_render,
         read_observation=read_observation,
         lexicon=LEXICON,
+        seen_arguments=seen_arguments,
     )
 
 
