@@ -266,7 +266,7 @@ class LockstepAgent:
         if argument_logits is not None:
             scores = argument_logits[:, 0]
             if self.seen_arguments is not None:
-                seen = self.seen_arguments(observations)
+                seen = self.seen_arguments(observations[:, 0])  # obs: [R, 1, *obs]
                 seen |= ~seen.any(-1, keepdim=True)  # nothing seen: any class
                 scores = scores.masked_fill(~seen, float("-inf"))
             greedy = scores.argmax(-1)
