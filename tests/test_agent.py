@@ -24,7 +24,7 @@ from slhsp.config import AgentConfig
 from slhsp.data.episode import Episode
 from slhsp.envs.grounding import TIMEOUT, VERDICTS, Grounding, Observed
 from slhsp.evaluation.online import run_tasks
-from slhsp.training.synthetic import SyntheticEnv, synthetic_episodes
+from slhsp.training.synthetic import PICKUP, SPACE, SPEC, SyntheticEnv, synthetic_episodes
 from tests.training import fixtures
 
 synthetic_run = fixtures.synthetic_run
@@ -341,3 +341,42 @@ def test_a_grounded_describer_plans_in_closed_loop_from_what_the_agent_saw(
     assert any(TIMEOUT in g.verdicts for _, g in oracle.read) == any(
         MAX_SUBTASK_STEPS in [rec["end"] for rec in r.records] for r in results
     )
+
+
+def test_an_interaction_acts_only_on_a_class_the_observation_shows(
+    synthetic_run: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    agent = HierarchicalAgent.load(synthetic_run)
+    episode = EPISODES[0]
+    actions = torch.zeros(1, 1, SPACE.num_actions)
+    actions[..., PICKUP] = 5.0
+    arguments = torch.zeros(1, 1, SPACE.num_arguments)
+    arguments[..., 0] = 5.0  # the decoder's choice: the first class
+    monkeypatch.setattr(agent.controller, "step", lambda rows, obs, positions: (actions, arguments))
+    shapes = []
+
+    def shows(classes: list[int]):  # type: ignore[no-untyped-def]
+        def seen(observations: torch.Tensor) -> torch.Tensor:
+            shapes.append(tuple(observations.shape))
+            mask = torch.zeros(observations.shape[0], SPACE.num_arguments, dtype=torch.bool)
+            mask[:, classes] = True
+            return mask
+
+        return seen
+
+    def chosen() -> int:
+        state = agent.start([episode.goal], instructions=["pick up the blue ball"])
+        taken, argument = agent.act(state, [SyntheticEnv().reset(episode)])
+        assert taken[0] == PICKUP
+        return int(argument[0])
+
+    agent.seen_arguments = None
+    assert chosen() == 0
+    agent.seen_arguments = shows([2])
+    assert chosen() == 2
+    agent.seen_arguments = shows([])  # nothing seen: the decoder's choice
+    assert chosen() == 0
+    assert shapes == [(1, *SPEC.shape)] * 2
+    # on by default; the synthetic environment reads no classes, so nothing is restricted
+    assert AgentConfig().arguments_in_view
+    assert HierarchicalAgent.load(synthetic_run).seen_arguments is None

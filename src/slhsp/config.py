@@ -208,11 +208,12 @@ class AgentConfig(_Section):
     repeat_after_ok: bool = Field(
         False, description="grounded describer: may write again an instruction that ended ok"
     )
-    # not in the paper: ALFRED's agents interact through a mask on the frame, so they can only
-    # act on what they see; here an interaction's object class is restricted to those the
-    # observation shows (where the environment can read them: EnvSpec.seen_arguments)
+    # ALFRED's interface: an interaction names a mask on the current frame, so it can only act
+    # on what the agent sees; here the object class of an interaction is one the observation
+    # shows (where the environment can read them: EnvSpec.seen_arguments). An unseen class
+    # always failed (what is in reach is seen); false: any class, as before session 14
     arguments_in_view: bool = Field(
-        False, description="interactions act only on object classes the observation shows"
+        True, description="interactions act only on object classes the observation shows"
     )
 
 

@@ -1,10 +1,14 @@
-"""The symbolic ALFRED observation in words (a grounded describer's summary)."""
+"""The symbolic ALFRED observation read: in words (a grounded describer's summary), and the
+classes it shows (what an interaction may act on)."""
 
 from __future__ import annotations
 
+import numpy as np
+import torch
+
 from slhsp.envs.alfred.actions import MOVE_AHEAD, PICKUP, ROTATE_LEFT, execute
-from slhsp.envs.alfred.objects import CLASS_ID, human_name
-from slhsp.envs.alfred.observed import read_observation
+from slhsp.envs.alfred.objects import CLASS_ID, CLASSES, NUM_CLASSES, human_name
+from slhsp.envs.alfred.observed import read_observation, seen_arguments
 from slhsp.envs.alfred.scene import SceneLibrary
 from slhsp.envs.alfred.spec import ALFRED, ALFRED_FEATURES
 from tests.envs.alfred.test_view import start
@@ -29,3 +33,15 @@ def test_seen_objects_held_object_and_failed_actions_in_words(toy_library: Scene
 def test_only_the_symbolic_env_reads_observations_in_words() -> None:
     assert ALFRED.read_observation is read_observation
     assert ALFRED_FEATURES.read_observation is None
+
+
+def test_the_classes_an_observation_shows_are_its_object_rows_not_the_held_object() -> None:
+    observation = np.zeros((2, 32, 14), dtype=np.uint8)
+    observation[0, 0, 0] = CLASS_ID["Mug"] + 1  # held: not something to point at
+    observation[0, 1, 0] = CLASS_ID["FloorLamp"] + 1
+    observation[0, 2, 0] = CLASS_ID["Apple"] + 1
+    seen = seen_arguments(torch.as_tensor(observation.astype(np.int64)))
+    assert seen.shape == (2, NUM_CLASSES)
+    assert {CLASSES[i] for i in np.flatnonzero(seen[0].numpy())} == {"FloorLamp", "Apple"}
+    assert not seen[1].any()
+    assert ALFRED.seen_arguments is seen_arguments and ALFRED_FEATURES.seen_arguments is None

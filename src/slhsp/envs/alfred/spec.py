@@ -162,6 +162,7 @@ def _features_spec() -> EnvSpec:
         build_data=_features_build,
         check=_features_check,
         read_observation=None,  # ResNet features have no words
+        seen_arguments=None,  # nor object classes
     )
 
 
