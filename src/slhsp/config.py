@@ -46,6 +46,12 @@ class DataConfig(_Section):
         10.0, ge=0, le=100, description="% of train trajectories that keep their instructions"
     )
     split_seed: int | None = Field(None, description="seed of the sparse split (None: run seed)")
+    # not in the paper (which templates navigation only, section 4.1): every annotated step's plan
+    # text is a template read from the expert's actions in it (EnvSpec.step_templates)
+    step_texts: Literal["annotations", "templates"] = Field(
+        "annotations",
+        description="plan texts of non-navigation steps: the annotations' words, or templates",
+    )
     max_episodes: int | None = Field(None, ge=1, description="use only the first N train episodes")
     # the metrics each stage writes to metrics.json are computed on these episodes
     max_valid_episodes: int | None = Field(None, ge=1, description="first N per valid split")

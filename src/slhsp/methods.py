@@ -22,6 +22,9 @@ PARTS = ("offline", "tasks", "subtasks", "tsne")
 """The evaluation parts (see :mod:`slhsp.experiments.registry`)."""
 INSTRUCTION_SOURCES = ("plan", "human", "describer")
 """What conditions each ground-truth subtask under teacher forcing (offline ``v_exact``)."""
+ANNOTATION_READS = ("data.ann_percent", "data.step_texts")
+"""The settings a stage trained on the annotations reads: which episodes keep them, and in
+which words their steps are planned."""
 
 Log = Callable[[str], None]
 

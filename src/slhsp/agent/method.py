@@ -8,7 +8,7 @@ from typing import Any
 
 from slhsp.agent.instructions import SKILL_SOURCES
 from slhsp.config import Config
-from slhsp.methods import INSTRUCTION_SOURCES, Log, Method
+from slhsp.methods import ANNOTATION_READS, INSTRUCTION_SOURCES, Log, Method
 
 STAGES = ("separator", "segment", "skills", "prior", "describer")
 LOW_LEVEL = ("separator", "segment", "skills", "prior")
@@ -60,7 +60,7 @@ SLHSP = Method(
         "separator": LOW_LEVEL_READS[:2],
         "segment": LOW_LEVEL_READS[:2],
         "skills": LOW_LEVEL_READS[:3],
-        "prior": (*LOW_LEVEL_READS, "data.ann_percent"),
-        "describer": ("describer", "data.ann_percent"),
+        "prior": (*LOW_LEVEL_READS, *ANNOTATION_READS),
+        "describer": ("describer", *ANNOTATION_READS),
     },
 )

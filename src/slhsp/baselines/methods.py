@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from slhsp.config import Config
-from slhsp.methods import Log, Method
+from slhsp.methods import ANNOTATION_READS, Log, Method
 
 POLICY, LABELER, LABELS = "policy", "labeler", "labels"
 STAGES: dict[str, tuple[str, ...]] = {
@@ -81,10 +81,10 @@ def _stage_reads(stages: tuple[str, ...]) -> dict[str, tuple[str, ...]]:
         if stage in ("separator", "segment"):
             reads[stage] = ("model", "separator")
         elif stage == "describer" and LABELER not in stages:
-            reads[stage] = ("describer", "data.ann_percent")
+            reads[stage] = ("describer", *ANNOTATION_READS)
         else:
             own = (s for s in stages[: i + 1] if s in sections)
-            reads[stage] = ("method", "data.ann_percent", "model", *own)
+            reads[stage] = ("method", *ANNOTATION_READS, "model", *own)
     return reads
 
 

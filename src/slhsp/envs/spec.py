@@ -88,6 +88,9 @@ class EnvSpec:
     """One observation in words, for a grounded describer (None: it reads verdicts only)."""
     lexicon: Lexicon | None = None
     """The objects its goals name, for a delexicalised describer (None: it cannot be)."""
+    step_templates: Callable[[Episode], Episode] | None = None
+    """An episode with a template plan text for every annotated subtask, for
+    ``data.step_texts=templates`` (None: it has no templates)."""
     seen_arguments: SeenArguments | None = None
     """The argument classes an observation shows, for ``agent.arguments_in_view`` (None: it
     has no such reading, and arguments are never restricted)."""

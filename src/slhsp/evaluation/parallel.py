@@ -44,11 +44,13 @@ POLL_SECONDS = 1.0
 
 @dataclass(frozen=True)
 class EpisodeSource:
-    """Where workers get the episodes: a store file (first ``limit``) or the episodes."""
+    """Where workers get the episodes: a store file (first ``limit``) or the episodes;
+    ``step_templates``: what gives a stored episode the run's plan texts (``data.step_texts``)."""
 
     store: Path | None = None
     limit: int | None = None
     episodes: tuple[Episode, ...] | None = None
+    step_templates: Callable[[Episode], Episode] | None = None
 
     def load(self) -> list[Episode]:
         """The episodes (read from the store each time it is called)."""
@@ -58,7 +60,9 @@ class EpisodeSource:
             raise ValueError("an EpisodeSource needs a store or episodes")
         from slhsp.data.store import load_episodes
 
-        return load_episodes(self.store)[: self.limit]
+        episodes = load_episodes(self.store)[: self.limit]
+        templates = self.step_templates
+        return episodes if templates is None else [templates(e) for e in episodes]
 
 
 @dataclass(frozen=True)

@@ -49,7 +49,14 @@ from slhsp.methods import Method, find_method
 from slhsp.provenance import code_version
 from slhsp.training.checkpoint import check_writable
 from slhsp.training.examples import check_env, check_observations
-from slhsp.training.run import SPACES, Spaces, environment_spaces, stage_finished
+from slhsp.training.run import (
+    SPACES,
+    Spaces,
+    environment_spaces,
+    stage_finished,
+    step_templater,
+    with_step_texts,
+)
 
 Log = Callable[[str], None]
 
@@ -203,7 +210,7 @@ def evaluate_run(
     json_path, jsonl_path = out / f"{name}.json", out / f"{name}.jsonl"
     previous = _read_previous(json_path)
     rows = report_files.read_jsonl(jsonl_path)
-    episodes = load_episodes(store)[: options.limit]
+    episodes = with_step_texts(load_episodes(store)[: options.limit], config.data)
     if not episodes:
         raise EvaluationError(f"{store}: no episodes to evaluate")
     _check_store(run_dir, config, store, episodes)
@@ -335,7 +342,9 @@ def _compute(
         oracles=options.oracles if part == "tasks" else (),
     )
     make_policy = RunPolicy(str(run_dir), with_planner=part == "tasks", agent=agent)
-    source = EpisodeSource(store=store.resolve(), limit=options.limit)
+    source = EpisodeSource(
+        store=store.resolve(), limit=options.limit, step_templates=step_templater(config.data)
+    )
     outcomes = run_online(
         make_policy, environment.make, source, job, options.workers, options.progress
     )

@@ -36,6 +36,7 @@ from slhsp.experiments.setup import Setup
 from slhsp.methods import find_method, run_method
 from slhsp.provenance import code_version
 from slhsp.training.run import stage_finished as training_stage_finished
+from slhsp.training.run import with_step_texts
 
 Log = Callable[[str], None]
 OFFLINE_SOURCES = ("plan", "human")
@@ -179,7 +180,8 @@ def split_episodes(setup: Setup, evaluation: EvalSpec) -> list[Episode]:
 
     run_dir = setup.run_dir(evaluation.run)
     config = read_run_config(run_dir / "config.yaml")
-    episodes = load_episodes(split_store(run_dir, config, evaluation.split))[: setup.limit]
+    stored = load_episodes(split_store(run_dir, config, evaluation.split))[: setup.limit]
+    episodes = with_step_texts(stored, config.data)
     return [e for e in episodes if e.is_segmented]
 
 

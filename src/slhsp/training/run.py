@@ -22,7 +22,7 @@ from __future__ import annotations
 import contextlib
 import fcntl
 import json
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -30,7 +30,8 @@ from typing import Any
 import torch
 from transformers import PreTrainedTokenizerBase
 
-from slhsp.config import Config, read_run_config
+from slhsp.config import Config, DataConfig, read_run_config
+from slhsp.data.episode import Episode
 from slhsp.data.text import load_tokenizer
 from slhsp.envs.base import ActionSpace, ObservationSpec
 from slhsp.envs.grounding import ObservationReader
@@ -139,6 +140,30 @@ def seen_arguments_reader(env: str, observation: ObservationSpec) -> SeenArgumen
     except ValueError:
         return None
     return spec.seen_arguments if spec.observation == observation else None
+
+
+def with_step_texts(episodes: Sequence[Episode], data: DataConfig) -> list[Episode]:
+    """``episodes`` with the plan texts ``data.step_texts`` asks for: as stored
+    (``annotations``), or the environment's templates (``EnvSpec.step_templates``)."""
+    templates = step_templater(data)
+    return list(episodes) if templates is None else [templates(e) for e in episodes]
+
+
+def step_templater(data: DataConfig) -> Callable[[Episode], Episode] | None:
+    """What gives each episode the plan texts ``data.step_texts`` asks for: None for the
+    stored ones, else the environment's step templates (a RunError where it has none)."""
+    from slhsp.registry import find_env
+
+    if data.step_texts == "annotations":
+        return None
+    env = data.env
+    templates = find_env(env).step_templates
+    if templates is None:
+        raise RunError(
+            f"data.step_texts=templates: environment {env!r} has no step templates (alfred "
+            "has them); set data.step_texts=annotations"
+        )
+    return templates
 
 
 def environment_lexicon(env: str) -> Lexicon | None:

@@ -99,6 +99,7 @@ from slhsp.training.run import (
     require_stage,
     stage_finished,
     update_metrics,
+    with_step_texts,
     write_json,
 )
 from slhsp.training.segment import (
@@ -178,7 +179,9 @@ class Run:
                     check_env(episodes, self.config.data.env, f"data.valid.{name}")
                 else:
                     episodes = source
-                episodes = [e for e in episodes if e.is_annotated][:limit]
+                episodes = with_step_texts(
+                    [e for e in episodes if e.is_annotated][:limit], self.config.data
+                )
                 check_observations(episodes, self.spaces.observation, f"data.valid.{name}")
                 self._valid[name] = episodes
         return self._valid
@@ -218,7 +221,7 @@ def prepare_run(
         log(f"loading {config.data.train}")
         train = load_episodes(config.data.train)
         check_env(train, config.data.env, "data.train")
-    train = list(train)[: config.data.max_episodes]
+    train = with_step_texts(list(train)[: config.data.max_episodes], config.data)
     if not train:
         raise RunError("no train episodes")
     spaces = spaces or environment_spaces(config.data.env)

@@ -125,6 +125,7 @@ def _spec() -> EnvSpec:
     from slhsp.envs.alfred.env import ACTION_SPACE, OBSERVATION_SPEC
     from slhsp.envs.alfred.lexicon import LEXICON
     from slhsp.envs.alfred.observed import read_observation, seen_arguments
+    from slhsp.envs.alfred.step_templates import step_templates
 
     settings: dict[str, Any] = {"skip_bad": True}
     return EnvSpec(
@@ -144,6 +145,7 @@ def _spec() -> EnvSpec:
         read_observation=read_observation,
         lexicon=LEXICON,
         seen_arguments=seen_arguments,
+        step_templates=step_templates,
     )
 
 
