@@ -182,6 +182,10 @@ def test_delexicalised_describer_writes_the_plan_of_an_object_it_never_saw() -> 
     fit(describer, [describer.input_ids(g, []) for g in goals], targets, steps=120)
     written = describer.eval().next_instructions(["heat a tomato", "heat an apple"], [[], []])
     assert written == ["pick up the tomato", "pick up the apple"]
+    # a goal with no slot ("the lamp" may be either lamp): its placeholders are never written
+    # (unfilled, they would leave "pick up the" with no object)
+    unslotted = describer.next_instructions(["heat the lamp"], [[]])[0]
+    assert unslotted is None or ("<o1>" not in unslotted and unslotted != "pick up the")
     # without its environment's lexicon it cannot read a goal
     describer.lexicon = None
     with pytest.raises(RuntimeError, match="lexicon"):

@@ -89,3 +89,17 @@ def test_an_aim_holds_only_while_the_object_is_as_moved_as_when_the_expert_aimed
         assert not goal_poses(state, apple_class)[cell, rotation, h]
     finally:
         del state.scene.aims[far]
+
+
+def test_a_go_to_of_a_class_the_scene_lacks_goes_where_the_next_step_acts(
+    toy_library: SceneLibrary,
+) -> None:
+    # "Go to the desk lamp" before "Turn on the lamp" in a room with a floor lamp: the Go to
+    # names nothing here, so the next instruction alone says what to have in reach
+    env = AlfredEnv(toy_library, navigator="pose")
+    env.reset_trial(TrialRef("train", TOY_TASK, TOY_TRIAL))
+    assert env.navigation_refusal("Go to the bathtub") == "absent"
+    assert env.navigate("Go to the bathtub") is None
+    path = env.navigate("Go to the bathtub", "Clean the apple.")
+    assert path is not None
+    assert env.state.ids[env.state.preferred[0]].startswith("Sink")
