@@ -65,16 +65,19 @@ def test_an_unforced_step_ends_the_ceiling_episode_and_the_verdict_names_the_sub
     toy: tuple[Path, Episode, SceneLibrary],
 ) -> None:
     _, episode, library = toy
+    last = len(episode.subtasks) - 1
     lost = replace(episode, subtasks=tuple(
-        replace(s, template="Go to the toilet") if s.kind == "GotoLocation" else s
-        for s in episode.subtasks))  # fmt: skip
+        replace(s, template="Go to the toilet") if s.kind == "GotoLocation"
+        else replace(s, instruction="Finish.") if j == last else s
+        for j, s in enumerate(episode.subtasks)))  # fmt: skip
     [outcome] = run_tasks(NoPolicy(ACTION_SPACE), AlfredEnv.many(1, library), [lost],
                           navigate=True, oracles=ALL)  # fmt: skip
     assert not outcome.success and outcome.end_reason == "policy:no_oracle_action"
     assert outcome.verdict == SUBTASK_FAILED and outcome.failed_subgoal == "GotoLocation"
     assert outcome.failed_instruction == 0
-    # no toilet in the toy scene: the navigator goes where the next instruction acts, and with
-    # nothing planned after the last "Go to the toilet" it refuses, and the record says why
+    # no toilet in the toy scene: the navigator goes where the next instruction acts, and where
+    # that names nothing ("Finish.") after the last "Go to the toilet" it refuses, and the
+    # record says why
     first, last = outcome.records[0], outcome.records[-1]
     assert first["executor"] == NAVIGATOR and first["navigator_refused"] == ""
     assert last["executor"] == "policy" and last["navigator_refused"] == "absent"

@@ -5,8 +5,9 @@ tokenizer size) and on what its method's record names for it (``Method.reads``: 
 sections or dotted keys, upstream stages' included, and ``"method"`` where the training differs
 by method). SLHSP's separator, segmentation and skill VAE never read an instruction, so they do
 not depend on the ann fraction; its prior reads the model, separator, skills and prior sections
-(it is trained through the skill encoder) and the ann fraction; its describer only its own
-section and the ann fraction. :func:`stage_key` is that dependency as text: two runs with equal
+(it is trained through the skill encoder), the ann fraction and the step texts
+(``data.step_texts``); its describer only its own section, the ann fraction and the step
+texts. :func:`stage_key` is that dependency as text: two runs with equal
 keys train a stage identically, whatever their method (the baselines' separator and
 segmentation are SLHSP's).
 
