@@ -94,14 +94,14 @@ def test_unknown_methods_and_environments_name_the_known_ones() -> None:
 
 def test_a_preset_lays_its_values_over_its_base() -> None:
     plus, cpu = load_config("cpu-plus"), load_config("cpu")
-    assert plus.prior.observation and plus.describer.grounded
-    assert not cpu.prior.observation and not cpu.describer.grounded
+    assert plus.data.step_texts == "templates" and cpu.data.step_texts == "annotations"
     # everything the preset does not set is its base's, section by section
-    assert plus.describer.max_steps == cpu.describer.max_steps
-    assert plus.prior.max_steps == cpu.prior.max_steps and plus.skills == cpu.skills
-    assert plus.data == cpu.data and plus.model == cpu.model
+    assert plus.data.model_dump(exclude={"step_texts"}) == cpu.data.model_dump(
+        exclude={"step_texts"}
+    )
+    assert plus.describer == cpu.describer and plus.prior == cpu.prior
     changed = {k for k, v in plus.model_dump().items() if v != cpu.model_dump()[k]}
-    assert changed == {"prior", "describer"}
+    assert changed == {"data"}
 
 
 def test_a_file_base_is_found_beside_it_and_bad_bases_fail_clearly(tmp_path: Path) -> None:

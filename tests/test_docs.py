@@ -26,7 +26,7 @@ DOCUMENTS = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
 ORDER = ("data", "train", "evaluate", "sim", "experiment", "plot", "demo")
 SIZES = {"--episodes": "8", "--seeds": "1", "--workers": "1"}
 PRESETS = {"cpu", "paper", "babyai", "demo"}
-BEYOND = {"cpu-plus": ["prior.observation=true", "describer.grounded=true"]}
+BEYOND = {"cpu-plus": ["data.step_texts=templates"]}
 """Presets beyond the paper: trained as tiny with their own settings."""
 
 

@@ -1,11 +1,9 @@
-# cpu-plus: the cpu preset with this project's additions beyond the paper (README, "Beyond the
-# paper"): a closed-loop describer grounded in what the agent observed and how each instruction
-# ended, and a skill prior that also reads the observation where its subtask starts. Everything
-# else, data, sizes and optimisation, is the cpu preset's.
+# cpu-plus: the cpu preset with what this project adds beyond the paper and has measured to help
+# (README, "Beyond the paper"): every annotated step is planned as a template read from the
+# expert's actions, not only navigation ("Heat the apple" where the paper keeps the annotator's
+# words). The other additions (a grounded describer, a skill prior that reads the observation,
+# a delexicalised describer) are config choices measured not to help yet (docs/results.md).
+# Everything else, data, sizes and optimisation, is the cpu preset's.
 base: cpu
-prior:
-  observation: true  # p(z | g, o_m) instead of p(z | g)
-describer:
-  grounded: true  # pi_de(g_j | g_1:j-1, verdicts, observed so far, I), one step at a time
-  retry_fraction: 0.2
-  max_input_tokens: 256  # the summary of what was seen makes the input longer
+data:
+  step_texts: templates  # the describer writes templates, the skill prior learns from them
