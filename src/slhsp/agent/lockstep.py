@@ -89,6 +89,29 @@ def condition_pending(controller: Controller, state: AgentState, observations: T
     state.unconditioned[episodes] = False
 
 
+def drop_finished(state: AgentState, device: torch.device) -> None:
+    """Drop finished episodes from the parts' rows."""
+    keep = [row for row, i in enumerate(state.rows) if not state.done[i]]
+    if len(keep) == len(state.rows):
+        return
+    index = torch.as_tensor(keep, dtype=torch.long, device=device)
+    state.controller.select(index)
+    state.terminator.select(index)
+    state.rows = [state.rows[row] for row in keep]
+
+
+def greedy_argument(
+    scores: Tensor, observations: Tensor, seen_arguments: SeenArguments | None
+) -> Tensor:
+    """The best object class of each row's argument logits [R, O], among those its observation
+    [R, *obs] shows where ``seen_arguments`` reads them (nothing seen: among all)."""
+    if seen_arguments is not None:
+        seen = seen_arguments(observations)
+        seen |= ~seen.any(-1, keepdim=True)
+        scores = scores.masked_fill(~seen, float("-inf"))
+    return scores.argmax(-1)
+
+
 class LockstepAgent:
     """Batched inference composed of a planner, a controller and a terminator."""
 
@@ -207,7 +230,7 @@ class LockstepAgent:
         observe_all(state, observations)
         if not state.low_level:
             self.plan(state)
-        self._compact(state)
+        drop_finished(state, self.device)
         actions = np.full(count, -1, dtype=np.int64)
         arguments = np.full(count, NO_ARGUMENT, dtype=np.int64)
         state.subtask_ended[:] = False
@@ -264,12 +287,7 @@ class LockstepAgent:
         chosen = action_logits[:, 0].argmax(-1)
         chosen_args = torch.full_like(chosen, NO_ARGUMENT)
         if argument_logits is not None:
-            scores = argument_logits[:, 0]
-            if self.seen_arguments is not None:
-                seen = self.seen_arguments(observations[:, 0])  # obs: [R, 1, *obs]
-                seen |= ~seen.any(-1, keepdim=True)  # nothing seen: any class
-                scores = scores.masked_fill(~seen, float("-inf"))
-            greedy = scores.argmax(-1)
+            greedy = greedy_argument(argument_logits[:, 0], observations[:, 0], self.seen_arguments)
             chosen_args = torch.where(self.takes_argument[chosen], greedy, chosen_args)
         chosen, chosen_args, forced = with_forced(
             chosen, chosen_args, rows, forced_actions, forced_arguments
@@ -332,16 +350,6 @@ class LockstepAgent:
             state.finish(i, reason)
         else:
             state.needs_instruction[i] = True
-
-    def _compact(self, state: AgentState) -> None:
-        """Drop finished episodes from the parts' rows."""
-        keep = [row for row, i in enumerate(state.rows) if not state.done[i]]
-        if len(keep) == len(state.rows):
-            return
-        index = torch.as_tensor(keep, dtype=torch.long, device=self.device)
-        state.controller.select(index)
-        state.terminator.select(index)
-        state.rows = [state.rows[row] for row in keep]
 
     def _condition(self, state: AgentState, episodes: Sequence[int]) -> None:
         """Condition the controller of these episodes on their current instructions at their

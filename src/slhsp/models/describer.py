@@ -274,7 +274,7 @@ class Describer(nn.Module):
             self.input_ids(g, p, c) for g, p, c in zip(goals, previous, contexts, strict=True)
         ]
         slots = [self.slots(g) for g in goals]
-        banned = [self._unfilled_placeholders(s) for s in slots]
+        banned = [unfilled_placeholders(self.tokenizer, s, self.delexicalize) for s in slots]
         generated = self._generate(inputs, sample, banned=banned)
         texts = [self._filled(t, s) for t, s in zip(generated, slots, strict=True)]
         avoided = avoid if avoid is not None else [None] * len(goals)
@@ -294,13 +294,6 @@ class Describer(nn.Module):
         if text is None or not self.delexicalize or self.lexicon is None:
             return text
         return self.lexicon.relexicalize(text, slots)
-
-    def _unfilled_placeholders(self, slots: tuple[Slot, ...]) -> list[int]:
-        """The ids of the placeholders the goal has no slot for (none unless delexicalised):
-        what they stand for is unknown, so they are not written."""
-        if not self.delexicalize:
-            return []
-        return [int(self.tokenizer.convert_tokens_to_ids(p)) for p in PLACEHOLDERS[len(slots) :]]
 
     def _generate(
         self,
@@ -331,14 +324,30 @@ class Describer(nn.Module):
             generation_config=generation,
             logits_processor=processors,
         )
-        return [self._text(row[1:].tolist()) for row in out]
+        ends = (self.eos_id, self.end_id)
+        return [decoded_text(self.tokenizer, row[1:].tolist(), ends) for row in out]
 
-    def _text(self, ids: list[int]) -> str | None:
-        if ids and ids[0] == self.end_id:
-            return None
-        stop = [i for i, token in enumerate(ids) if token in (self.eos_id, self.end_id)]
-        kept = ids[: stop[0]] if stop else ids
-        return self.tokenizer.decode(kept, skip_special_tokens=True).strip()
+
+def decoded_text(
+    tokenizer: PreTrainedTokenizerBase, ids: list[int], ends: tuple[int, int]
+) -> str | None:
+    """The text of generated ``ids`` up to the first of ``ends`` (eos, end of plan); None
+    where the end of plan comes first."""
+    if ids and ids[0] == ends[1]:
+        return None
+    stop = [i for i, token in enumerate(ids) if token in ends]
+    kept = ids[: stop[0]] if stop else ids
+    return tokenizer.decode(kept, skip_special_tokens=True).strip()
+
+
+def unfilled_placeholders(
+    tokenizer: PreTrainedTokenizerBase, slots: tuple[Slot, ...], delexicalize: bool
+) -> list[int]:
+    """The token ids of the placeholders beyond a goal's ``slots`` (none unless
+    ``delexicalize``): they stand for nothing known, so they are never written."""
+    if not delexicalize:
+        return []
+    return [int(tokenizer.convert_tokens_to_ids(p)) for p in PLACEHOLDERS[len(slots) :]]
 
 
 class _BannedPerRow(LogitsProcessor):
