@@ -36,7 +36,7 @@ from slhsp.data.text import load_tokenizer
 from slhsp.envs.base import ActionSpace, ObservationSpec
 from slhsp.envs.grounding import ObservationReader
 from slhsp.envs.lexicon import Lexicon
-from slhsp.envs.spec import SeenArguments
+from slhsp.envs.spec import EnvSpec, SeenArguments
 from slhsp.models.describer import Describer
 from slhsp.models.prior import SkillPrior
 from slhsp.models.separator import Separator
@@ -117,29 +117,31 @@ def environment_spaces(env: str) -> Spaces:
     return Spaces(spec.observation, spec.action)
 
 
-def observation_reader(env: str, observation: ObservationSpec) -> ObservationReader | None:
-    """The environment's observation in words (``EnvSpec.read_observation``), for a grounded
-    describer; None where it has none, or where the run's observations are not the
-    environment's own (synthetic or feature episodes)."""
+def environment_spec(env: str, observation: ObservationSpec | None = None) -> EnvSpec | None:
+    """The registered ``EnvSpec`` of ``env``; None where it is unknown, or where the run's
+    ``observation`` (if given) is not the environment's own (synthetic or feature episodes)."""
     from slhsp.registry import find_env
 
     try:
         spec = find_env(env)
     except ValueError:
         return None
-    return spec.read_observation if spec.observation == observation else None
+    return spec if observation is None or spec.observation == observation else None
+
+
+def observation_reader(env: str, observation: ObservationSpec) -> ObservationReader | None:
+    """The environment's observation in words (``EnvSpec.read_observation``), for a grounded
+    describer; None where it has none, or where the run's observations are not the
+    environment's own."""
+    spec = environment_spec(env, observation)
+    return spec.read_observation if spec is not None else None
 
 
 def seen_arguments_reader(env: str, observation: ObservationSpec) -> SeenArguments | None:
     """The argument classes an observation shows (``EnvSpec.seen_arguments``); None where
     the environment has no such reading or the run's observations are not its own."""
-    from slhsp.registry import find_env
-
-    try:
-        spec = find_env(env)
-    except ValueError:
-        return None
-    return spec.seen_arguments if spec.observation == observation else None
+    spec = environment_spec(env, observation)
+    return spec.seen_arguments if spec is not None else None
 
 
 def with_step_texts(episodes: Sequence[Episode], data: DataConfig) -> list[Episode]:
@@ -169,12 +171,8 @@ def step_templater(data: DataConfig) -> Callable[[Episode], Episode] | None:
 def environment_lexicon(env: str) -> Lexicon | None:
     """The environment's object names in its texts (``EnvSpec.lexicon``); None where it has
     none or is unknown."""
-    from slhsp.registry import find_env
-
-    try:
-        return find_env(env).lexicon
-    except ValueError:
-        return None
+    spec = environment_spec(env)
+    return spec.lexicon if spec is not None else None
 
 
 def write_json(path: Path, value: Any) -> None:

@@ -44,10 +44,7 @@ def step_templates(episode: Episode) -> Episode:
             held = CLASSES[int(argument)]
         elif action == PUT:
             held = None
-    subtasks = tuple(
-        _with_template(s, episode, held_at[s.start] if s.start < len(held_at) else None)
-        for s in episode.subtasks
-    )
+    subtasks = tuple(_with_template(s, episode, held_at[s.start]) for s in episode.subtasks)
     return replace(episode, subtasks=subtasks)
 
 
