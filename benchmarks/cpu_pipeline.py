@@ -6,15 +6,15 @@ each stage's own time (``metrics.json``; with the describer in a second process 
 overlap, so they need not add up), peak RSS, and the quality figures the change must keep:
 the prior's offline exact match with plan texts (``v_exact`` at training time) and the
 describer's exact match, on each validation split. The last column is the wall time's ratio to
-the first variant's. Variants are ``name=override,override``; the default compares the
-describer trained after the other stages (``before``) with the preset as it is (``after``).
+the first variant's. Variants are ``name=override,override``; the default compares torch's
+dropout and loop AdamW (``torch-kernels``) with the preset as it is (``after``).
 
 Other work on the machine moves every figure: say what else was running.
 
     .venv/bin/python benchmarks/cpu_pipeline.py --train data/alfred/train.npz \\
         --valid-seen data/alfred/valid_seen.npz --valid-unseen data/alfred/valid_unseen.npz
     .venv/bin/python benchmarks/cpu_pipeline.py ... --json \\
-        --variant before=trainer.parallel_describer=false --variant after=
+        --variant sequential=trainer.parallel_describer=false --variant after=
 """
 
 from __future__ import annotations
@@ -30,7 +30,10 @@ from typing import Any
 
 SLHSP = [sys.executable, "-c", "from slhsp.cli import main; main()"]
 STAGES = ("separator", "segment", "skills", "prior", "describer")
-DEFAULT_VARIANTS = ("before=trainer.parallel_describer=false", "after=")
+DEFAULT_VARIANTS = (
+    "torch-kernels=trainer.fast_dropout=false,trainer.fused_optimizer=false",
+    "after=",
+)
 
 
 def parse_variant(text: str) -> tuple[str, list[str]]:

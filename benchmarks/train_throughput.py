@@ -12,7 +12,13 @@ segments here (no separator needed) and the prior on targets from an untrained s
 the work per step is the same. Units: real timesteps (separator, skills), instructions
 (prior), target tokens (describer).
 
+``--kernels`` times bare steps instead, with torch's dropout and loop AdamW
+(``trainer.fast_dropout=false trainer.fused_optimizer=false``) against the trainer's kernels,
+alternating, and prints the speed-up.
+
     .venv/bin/python benchmarks/train_throughput.py --config cpu --train data/alfred/train.npz
+    .venv/bin/python benchmarks/train_throughput.py --config cpu --train data/alfred/train.npz \
+        --kernels --threads 1
     .venv/bin/python benchmarks/train_throughput.py --config babyai --train boss.npz
     .venv/bin/python benchmarks/train_throughput.py --config tiny --synthetic 200
 """
@@ -54,6 +60,10 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3, help="timed runs per stage (median)")
     parser.add_argument("--threads", type=int, default=0, help="torch threads (0: default)")
     parser.add_argument("--json", help="also write the figures to this JSON file")
+    parser.add_argument(
+        "--kernels", action="store_true",
+        help="compare bare steps with torch's dropout and loop AdamW against the trainer's kernels",
+    )  # fmt: skip
     parser.add_argument("overrides", nargs="*", help="config key=value overrides")
     args = parser.parse_args()
     if args.threads:
@@ -71,6 +81,9 @@ def main() -> None:
         run = prepare_run(config, folder, train=train, valid={}, spaces=spaces)
         for name in args.stages.split(","):
             job = _job(run, name)
+            if args.kernels:
+                rows.append(_kernel_rates(name, job, config, args.repeats))
+                continue
             started = time.perf_counter()
             _warm_up(job, config)
             runs = [_overhead(job, config) for _ in range(args.repeats)]
@@ -105,10 +118,33 @@ def _overhead(job: StageJob, config) -> dict[str, float]:  # type: ignore[no-unt
     )  # fmt: skip
 
 
+TORCH_KERNELS = {"fast_dropout": False, "fused_optimizer": False}
+
+
+def _kernel_rates(name: str, job: StageJob, config, repeats: int) -> dict:  # type: ignore[no-untyped-def]
+    """Bare units/s with torch's kernels and with the trainer's, alternating, medians; the ratio."""
+    batches = trainer_batches(job.dataset, job.collate, job.optim.batch_size, 0, 0, job.lengths)
+    settings = {"torch": config.trainer.model_copy(update=TORCH_KERNELS), "trainer": config.trainer}
+    rates: dict[str, list[float]] = {kind: [] for kind in settings}
+    _warm_up(job, config)
+    for _ in range(repeats):
+        for kind, trainer in settings.items():
+            rates[kind].append(bare_step_rate(job.model, job.loss_fn, batches, job.optim, trainer))
+    torch_rate, trainer_rate = (statistics.median(rates[k]) for k in settings)
+    print(
+        f"{name:>10}: torch kernels {torch_rate:9.1f} units/s, trainer's {trainer_rate:9.1f} "
+        f"units/s, x{trainer_rate / torch_rate:.3f} ({len(batches)} batches, "
+        f"{torch.get_num_threads()} threads)",
+        flush=True,
+    )
+    return {"stage": name, "torch_units_per_s": torch_rate, "trainer_units_per_s": trainer_rate,
+            "speedup": trainer_rate / torch_rate, "rates": rates}  # fmt: skip
+
+
 def _warm_up(job: StageJob, config) -> None:  # type: ignore[no-untyped-def]
     """A few untimed steps, so one-off start-up costs fall on neither side of the ratio."""
     batches = trainer_batches(job.dataset, job.collate, job.optim.batch_size, 0, 0, job.lengths)
-    bare_step_rate(job.model, job.loss_fn, batches[:4], job.optim, config.trainer.device)
+    bare_step_rate(job.model, job.loss_fn, batches[:4], job.optim, config.trainer)
 
 
 def _job(run, name: str) -> StageJob:  # type: ignore[no-untyped-def]

@@ -196,6 +196,12 @@ class TrainerConfig(_Section):
     parallel_describer: bool = Field(
         False, description="train the describer in a second process beside the other stages"
     )
+    # CPU training kernels (slhsp.models.dropout, torch's fused AdamW): the same computation,
+    # other dropout masks; false, false: torch's dropout and loop AdamW, as runs before session 15
+    fast_dropout: bool = Field(
+        True, description="CPU dropout masks from 15-bit slices of 64-bit random draws"
+    )
+    fused_optimizer: bool = Field(True, description="torch's fused AdamW kernel")
 
 
 class AgentConfig(_Section):

@@ -28,9 +28,9 @@ synthetic_run = fixtures.synthetic_run
 TRAIN, VALID = synthetic_episodes(48, seed=0), {"valid": synthetic_episodes(12, seed=1)}
 
 
-def retrained(synthetic_run: Path, out: Path, stage: str, override: str) -> Path:
-    """The synthetic run with ``stage`` retrained under ``override`` (the others reused)."""
-    config = load_config("tiny", [*SYNTHETIC_OVERRIDES, override])
+def retrained(synthetic_run: Path, out: Path, stage: str, *overrides: str) -> Path:
+    """The synthetic run with ``stage`` retrained under ``overrides`` (the others reused)."""
+    config = load_config("tiny", [*SYNTHETIC_OVERRIDES, *overrides])
     reused = reuse_stages(synthetic_run, out, config, SLHSP)
     assert set(reused) == set(STAGES) - {stage}
     run_stages(config, out, train=TRAIN, valid=VALID, spaces=Spaces(SPEC, SPACE))
@@ -61,7 +61,13 @@ def test_observation_prior_trains_and_drives_the_agent(synthetic_run: Path, tmp_
 def test_grounded_describer_trains_and_plans_in_closed_loop(
     synthetic_run: Path, tmp_path: Path
 ) -> None:
-    run = retrained(synthetic_run, tmp_path / "run", "describer", "describer.grounded=true")
+    # with the fixture's constant lr 0.005 some seeds' grounded describer plans nothing (valid
+    # exact match 0.0 on seed 10 of 0-14, 0.11 on seed 13, with torch's dropout; 0.0 on seed 0
+    # with the fast one); decayed from 0.002 it reaches 0.24-0.47 on seeds 0, 1, 10 and 13
+    run = retrained(
+        synthetic_run, tmp_path / "run", "describer",
+        "describer.grounded=true", "describer.lr=0.002", "describer.lr_final=0.0005",
+    )  # fmt: skip
     metrics = json.loads((run / "metrics.json").read_text())["describer"]
     # retries of failed instructions are extra examples beside one per instruction and end
     plain = json.loads((synthetic_run / "metrics.json").read_text())["describer"]

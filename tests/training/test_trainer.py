@@ -14,6 +14,7 @@ import pytest
 import torch
 
 from slhsp.config import StageConfig
+from slhsp.models.dropout import Dropout
 from slhsp.training.checkpoint import CheckpointError, load_checkpoint
 from slhsp.training.throughput import bare_step_rate, trainer_batches, trainer_overhead
 from slhsp.training.trainer import (
@@ -23,6 +24,7 @@ from slhsp.training.trainer import (
     load_weights,
     read_result,
     stage_done,
+    training_mode,
 )
 from tests.training import toy_problem as toy
 
@@ -348,7 +350,7 @@ def test_bare_step_rate_and_trainer_overhead():
     before = {k: v.clone() for k, v in model.state_dict().items()}
     batches = trainer_batches(data, toy.collate, 4, seed=0, lengths=toy.lengths_of(data))
     assert len(batches) == 10 and sum(map(toy.count_units, batches)) == sum(toy.lengths_of(data))
-    rate = bare_step_rate(model, toy.loss_fn, batches, optim, "cpu", toy.count_units)
+    rate = bare_step_rate(model, toy.loss_fn, batches, optim, trainer, toy.count_units)
     assert math.isfinite(rate) and rate > 0
     assert all(torch.equal(v, model.state_dict()[k]) for k, v in before.items())  # untouched
     lengths = toy.lengths_of(data)
@@ -384,3 +386,14 @@ def test_fit_respects_the_step_budget(tmp_path):
         "toy", toy.ToyModel(0.0), toy.loss_fn, data, toy.collate, optim, trainer, tmp_path, 0
     )
     assert (result.epochs, result.steps) == (1, 10)
+
+
+def test_training_mode_sets_the_trainers_kernels():
+    optim, trainer = toy.configs(epochs=1)
+    model = torch.nn.Sequential(torch.nn.Linear(3, 3), torch.nn.Dropout(0.2)).eval()
+    optimizer = training_mode(model, optim, trainer)  # the defaults: both on
+    assert model.training and type(model[1]) is Dropout and optimizer.defaults["fused"]
+    plain = torch.nn.Sequential(torch.nn.Linear(3, 3), torch.nn.Dropout(0.2))
+    torch_kernels = trainer.model_copy(update={"fast_dropout": False, "fused_optimizer": False})
+    optimizer = training_mode(plain, optim, torch_kernels)
+    assert type(plain[1]) is torch.nn.Dropout and not optimizer.defaults["fused"]

@@ -19,6 +19,8 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 from torch.distributions import Normal, kl_divergence
 
+from slhsp.models.dropout import attention
+
 
 def sinusoid(positions: Tensor, dim: int) -> Tensor:
     """Fixed sinusoidal encodings of integer ``positions`` [...] -> [..., dim]."""
@@ -94,6 +96,7 @@ class Attention(nn.Module):
         self.key_value = nn.Linear(d_model, 2 * d_model)
         self.out = nn.Linear(d_model, d_model)
         self.dropout = dropout
+        self.fast_dropout = False  # weights dropped by slhsp.models.dropout (use_fast_dropout)
 
     def forward(
         self,
@@ -127,7 +130,10 @@ class Attention(nn.Module):
             mask = mask | ~mask.any(dim=-1, keepdim=True)
             mask = mask[:, None]  # [B, 1, Tq, Tk]
         dropout = self.dropout if self.training else 0.0
-        y = F.scaled_dot_product_attention(q, k, v, attn_mask=mask, dropout_p=dropout)
+        if self.fast_dropout and dropout > 0 and q.device.type == "cpu":
+            y = attention(q, k, v, mask, dropout)
+        else:
+            y = F.scaled_dot_product_attention(q, k, v, attn_mask=mask, dropout_p=dropout)
         return self.out(y.transpose(1, 2).reshape(batch, steps, width))
 
 

@@ -219,7 +219,8 @@ class Describer(nn.Module):
     def forward(self, input_ids: Tensor, attention_mask: Tensor, labels: Tensor) -> Tensor:
         """Teacher-forced next-token logits of the target."""
         # input_ids, attention_mask: [B, L]; labels: [B, M] (IGNORE on padding) -> [B, M, V]
-        return self.model(input_ids=input_ids, attention_mask=attention_mask, labels=labels).logits
+        ids = self.model.prepare_decoder_input_ids_from_labels(labels=labels)  # (no own loss)
+        return self.model(input_ids, attention_mask, decoder_input_ids=ids).logits
 
     def loss(self, logits: Tensor, labels: Tensor) -> LossOutput:
         """Token cross-entropy summed over target tokens (unit: a target token)."""

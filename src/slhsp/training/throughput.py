@@ -19,7 +19,7 @@ import torch
 
 from slhsp.config import StageConfig, TrainerConfig
 from slhsp.data.batching import epoch_batches
-from slhsp.training.trainer import LossFn, fit, make_optimizer, normalised_loss, to_device
+from slhsp.training.trainer import LossFn, fit, normalised_loss, to_device, training_mode
 
 
 def trainer_batches(
@@ -40,17 +40,19 @@ def bare_step_rate(
     loss_fn: LossFn,
     batches: Sequence[Any],
     optim_cfg: StageConfig,
-    device: str | torch.device,
+    trainer_cfg: TrainerConfig,
     count_units: Callable[[Any], int] | None = None,
     warmup: int = 2,
 ) -> float:
     """Units per second of plain forward/backward/clip/AdamW steps over ``batches``.
 
-    Trains a deep copy of ``model`` (the caller's model is untouched). The batches are moved to
-    the device before timing; the first ``warmup`` batches are run once untimed.
+    Trains a deep copy of ``model`` (the caller's model is untouched) on the trainer's device
+    with its kernels (dropout, optimizer). The batches are moved to the device before timing;
+    the first ``warmup`` batches are run once untimed.
     """
-    net = copy.deepcopy(model).to(device).train()
-    optimizer = make_optimizer(net, optim_cfg)
+    device = trainer_cfg.device
+    net = copy.deepcopy(model).to(device)
+    optimizer = training_mode(net, optim_cfg, trainer_cfg)
     params = [p for group in optimizer.param_groups for p in group["params"]]
     on_device = [to_device(batch, device) for batch in batches]
 
@@ -95,7 +97,7 @@ def trainer_overhead(
     """
     batches = trainer_batches(dataset, collate, optim_cfg.batch_size, seed, 0, lengths)
     # bare steps first: they also warm up the process (allocator, lazy imports) for fit
-    bare = bare_step_rate(model, loss_fn, batches, optim_cfg, trainer_cfg.device, count_units)
+    bare = bare_step_rate(model, loss_fn, batches, optim_cfg, trainer_cfg, count_units)
     one_epoch = optim_cfg.model_copy(update={"epochs": 1})
     with tempfile.TemporaryDirectory() as scratch:
         result = fit(

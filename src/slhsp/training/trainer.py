@@ -61,6 +61,7 @@ from tqdm.auto import tqdm
 
 from slhsp.config import StageConfig, TrainerConfig
 from slhsp.data.batching import epoch_batches, shard_batch
+from slhsp.models.dropout import use_fast_dropout
 from slhsp.models.loss import LossOutput, Number
 from slhsp.training import checkpoint, distributed
 from slhsp.training.checkpoint import CheckpointError
@@ -113,12 +114,32 @@ def budgeted(optim: StageConfig, batches_per_epoch: int) -> StageConfig:
     return optim.model_copy(update={"epochs": epochs, "decay_epoch": decay})
 
 
-def make_optimizer(model: torch.nn.Module, optim: StageConfig) -> torch.optim.AdamW:
-    """AdamW over the parameters that require gradients (frozen submodules are left out)."""
+FUSED = ("cpu", "cuda")
+"""Devices torch's fused AdamW runs on."""
+
+
+def make_optimizer(
+    model: torch.nn.Module, optim: StageConfig, fused: bool = False
+) -> torch.optim.AdamW:
+    """AdamW over the parameters that require gradients (frozen submodules are left out);
+    ``fused``: torch's one-kernel AdamW (the same update)."""
     params = [p for p in model.parameters() if p.requires_grad]
     if not params:
         raise ValueError(f"{type(model).__name__} has no trainable parameters")
-    return torch.optim.AdamW(params, lr=optim.lr, weight_decay=optim.weight_decay)
+    fusable = fused and all(p.is_floating_point() and p.device.type in FUSED for p in params)
+    return torch.optim.AdamW(
+        params, lr=optim.lr, weight_decay=optim.weight_decay, fused=True if fusable else None
+    )
+
+
+def training_mode(
+    model: torch.nn.Module, optim: StageConfig, trainer: TrainerConfig
+) -> torch.optim.AdamW:
+    """Put ``model`` in training mode with the trainer's dropout kernel; its optimizer."""
+    model.train()
+    if trainer.fast_dropout:
+        use_fast_dropout(model)
+    return make_optimizer(model, optim, fused=trainer.fused_optimizer)
 
 
 def to_device(batch: Any, device: torch.device | str) -> Any:
@@ -406,8 +427,7 @@ class _StageRun:
             torch.set_num_threads(job.trainer.num_threads)
         seed_everything(job.seed, self.device)
         self.model.to(self.device)
-        self.model.train()
-        self.optimizer = make_optimizer(self.model, self.optim)
+        self.optimizer = training_mode(self.model, self.optim, job.trainer)
         self.params = [p for group in self.optimizer.param_groups for p in group["params"]]
         self.step = 0  # optimisation steps done
         self.epoch = 0  # 0-based epoch in progress
