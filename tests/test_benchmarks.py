@@ -2,10 +2,17 @@
 
 from __future__ import annotations
 
+import copy
+import importlib.util
 import json
 import subprocess
 import sys
 from pathlib import Path
+from types import ModuleType
+
+import torch
+
+from slhsp.models.observation import CategoricalObservationEncoder
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -22,3 +29,39 @@ def test_train_throughput_compares_the_kernels_of_every_stage(tmp_path: Path) ->
     for row in rows:
         assert row["speedup"] == row["trainer_units_per_s"] / row["torch_units_per_s"] > 0
         assert len(row["rates"]["torch"]) == len(row["rates"]["trainer"]) == 1
+
+
+def _benchmark(name: str) -> ModuleType:
+    spec = importlib.util.spec_from_file_location(name, REPO / "benchmarks" / f"{name}.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_pooling_over_filled_rows_equals_the_former_dense_pooling() -> None:
+    bench = _benchmark("observation_pooling")
+    torch.manual_seed(0)
+    encoder = CategoricalObservationEncoder(bench.SYNTHETIC, 16)
+    reference = copy.deepcopy(encoder)
+    observations = bench.synthetic_observations(3, 9, 0.3)
+    observations[0, 0] = 0  # an empty observation pools to zeros in both
+    weights = torch.randn(3, 9, 16)
+    got, expected = encoder(observations), bench.dense_pooling(reference, observations)
+    assert torch.allclose(got, expected, atol=1e-5)
+    (got * weights).sum().backward()
+    (expected * weights).sum().backward()
+    for (name, p), (_, q) in zip(
+        encoder.named_parameters(), reference.named_parameters(), strict=True
+    ):
+        assert torch.allclose(p.grad, q.grad, atol=1e-4), name
+
+
+def test_observation_pooling_benchmark_reports_a_ratio() -> None:
+    out = subprocess.run(
+        [sys.executable, str(REPO / "benchmarks" / "observation_pooling.py"), "--batches", "2",
+         "--batch", "2", "--repeats", "1", "--json"],
+        check=True, capture_output=True, text=True, timeout=300,
+    ).stdout  # fmt: skip
+    row = json.loads(out)
+    assert row["speedup"] == row["dense_ms"] / row["filled_rows_ms"] > 0

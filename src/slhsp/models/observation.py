@@ -43,14 +43,16 @@ class CategoricalObservationEncoder(nn.Module):
         index = filled.nonzero().squeeze(-1)
         # only filled rows are embedded: sum of their columns' embeddings + the row's embedding
         picked = F.embedding_bag(flat[index] + self.offsets, self.values.weight, mode="sum")
-        picked = picked + self.rows[index % count_rows]
-        rows = picked.new_zeros(flat.shape[0], picked.shape[-1]).index_copy(0, index, picked)
-        rows = rows.view(*lead, count_rows, -1)  # [..., R, D], zero on empty rows
-        filled = filled.view(*lead, count_rows, 1)
-        mean = rows.sum(-2) / filled.sum(-2).clamp(min=1)
-        peak = rows.masked_fill(~filled, float("-inf")).amax(-2)
-        peak = torch.where(filled.any(-2), peak, torch.zeros_like(peak))
-        return self.project(torch.cat([mean, peak], dim=-1))
+        picked = picked + self.rows[index % count_rows]  # [P, D]
+        # pooled per observation over its filled rows only (an empty one pools to zeros)
+        owner = index // count_rows  # [P]
+        count, width = flat.shape[0] // count_rows, picked.shape[-1]
+        total = picked.new_zeros(count, width).index_add(0, owner, picked)
+        mean = total / filled.view(count, count_rows).sum(-1, keepdim=True).clamp(min=1)
+        peak = picked.new_zeros(count, width).scatter_reduce(
+            0, owner[:, None].expand(-1, width), picked, reduce="amax", include_self=False
+        )
+        return self.project(torch.cat([mean, peak], dim=-1)).view(*lead, -1)
 
 
 class FeatureObservationEncoder(nn.Module):
