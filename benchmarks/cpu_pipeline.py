@@ -7,7 +7,9 @@ overlap, so they need not add up), peak RSS, and the quality figures the change 
 the prior's offline exact match with plan texts (``v_exact`` at training time) and the
 describer's exact match, on each validation split. The last column is the wall time's ratio to
 the first variant's. Variants are ``name=override,override``; the default compares torch's
-dropout and loop AdamW (``torch-kernels``) with the preset as it is (``after``).
+dropout and loop AdamW (``torch-kernels``) with the preset as it is (``after``). A variant
+named ``name@SRC`` runs the ``slhsp`` package found in SRC (the ``src`` folder of another
+checkout, e.g. ``git worktree add ../before <commit>``), so one run can time two commits.
 
 Other work on the machine moves every figure: say what else was running.
 
@@ -15,12 +17,14 @@ Other work on the machine moves every figure: say what else was running.
         --valid-seen data/alfred/valid_seen.npz --valid-unseen data/alfred/valid_unseen.npz
     .venv/bin/python benchmarks/cpu_pipeline.py ... --json \\
         --variant sequential=trainer.parallel_describer=false --variant after=
+    .venv/bin/python benchmarks/cpu_pipeline.py ... --variant before@../before/src= --variant after=
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -37,15 +41,34 @@ DEFAULT_VARIANTS = (
 
 
 def parse_variant(text: str) -> tuple[str, list[str]]:
-    """``name=override,override`` -> (name, overrides)."""
+    """``name=override,override`` -> (name, overrides); ``name@SRC=...`` keeps ``@SRC``."""
     name, sep, rest = text.partition("=")
-    if not sep or not name:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected name=override,override")
+    if not sep or not name or name.startswith("@"):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected name[@SRC]=override,override")
+    source = name.partition("@")[2]
+    if source and not (Path(source) / "slhsp").is_dir():
+        raise argparse.ArgumentTypeError(f"{text!r}: {source} holds no slhsp package")
     return name, [o for o in rest.split(",") if o]
 
 
-def train_once(args: argparse.Namespace, overrides: list[str], folder: Path) -> dict[str, Any]:
-    """One training in a fresh process: wall seconds and the metrics it wrote."""
+def source_env(name: str) -> dict[str, str] | None:
+    """The environment of a ``name@SRC`` variant: SRC first on the import path (None: as is)."""
+    source = name.partition("@")[2]
+    if not source:
+        return None
+    return {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join(
+            filter(None, (str(Path(source).resolve()), os.environ.get("PYTHONPATH")))
+        ),
+    }
+
+
+def train_once(
+    args: argparse.Namespace, overrides: list[str], folder: Path, env: dict[str, str] | None
+) -> dict[str, Any]:
+    """One training in a fresh process (``env``: its environment): wall seconds and the
+    metrics it wrote."""
     command = [
         *SLHSP, "-q", "train", "--config", args.preset, "--out", str(folder),
         f"data.train={args.train}", f"data.valid.valid_seen={args.valid_seen}",
@@ -53,7 +76,9 @@ def train_once(args: argparse.Namespace, overrides: list[str], folder: Path) -> 
         f"seed={args.seed}", *args.override, *overrides,
     ]  # fmt: skip
     started = time.perf_counter()
-    subprocess.run(command, check=True, stdout=subprocess.DEVNULL)  # (its metrics: read below)
+    subprocess.run(
+        command, check=True, stdout=subprocess.DEVNULL, env=env
+    )  # (its metrics: read below)
     seconds = time.perf_counter() - started
     metrics = json.loads((folder / "metrics.json").read_text())
     return {"wall_s": round(seconds, 1), "metrics": metrics}
@@ -81,10 +106,19 @@ def main() -> None:
     parser.add_argument("--valid-seen", type=Path, required=True)
     parser.add_argument("--valid-unseen", type=Path, required=True)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--variant", action="append", type=parse_variant, default=None,
-                        help="name=override,override (repeatable; default: before, after)")
-    parser.add_argument("--override", action="append", default=[],
-                        help="an override for every variant, e.g. describer.max_steps=500")
+    parser.add_argument(
+        "--variant",
+        action="append",
+        type=parse_variant,
+        default=None,
+        help="name=override,override (repeatable; default: before, after)",
+    )
+    parser.add_argument(
+        "--override",
+        action="append",
+        default=[],
+        help="an override for every variant, e.g. describer.max_steps=500",
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     args = parser.parse_args()
     variants = args.variant or [parse_variant(v) for v in DEFAULT_VARIANTS]
@@ -92,7 +126,8 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="slhsp-pipeline-") as scratch:
         for name, overrides in variants:
             print(f"{name}: training ({' '.join(overrides) or 'the preset'})", file=sys.stderr)
-            rows[name] = summary(train_once(args, overrides, Path(scratch) / name))
+            folder = Path(scratch) / f"{len(rows)}-{name.partition('@')[0]}"
+            rows[name] = summary(train_once(args, overrides, folder, source_env(name)))
             print(f"{name}: {rows[name]['wall_s']} s", file=sys.stderr)
     first = next(iter(rows.values()))["wall_s"]
     for row in rows.values():

@@ -2,14 +2,17 @@
 
 from __future__ import annotations
 
+import argparse
 import copy
 import importlib.util
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
 from types import ModuleType
 
+import pytest
 import torch
 
 from slhsp.models.observation import CategoricalObservationEncoder
@@ -65,3 +68,16 @@ def test_observation_pooling_benchmark_reports_a_ratio() -> None:
     ).stdout  # fmt: skip
     row = json.loads(out)
     assert row["speedup"] == row["dense_ms"] / row["filled_rows_ms"] > 0
+
+
+def test_pipeline_variants_may_name_another_checkouts_source(tmp_path: Path) -> None:
+    bench = _benchmark("cpu_pipeline")
+    assert bench.parse_variant("after=") == ("after", [])
+    (tmp_path / "slhsp").mkdir()
+    name, overrides = bench.parse_variant(f"before@{tmp_path}=seed=1,trainer.progress=false")
+    assert (name, overrides) == (f"before@{tmp_path}", ["seed=1", "trainer.progress=false"])
+    env = bench.source_env(name)
+    assert env is not None and env["PYTHONPATH"].split(os.pathsep)[0] == str(tmp_path.resolve())
+    assert bench.source_env("after") is None
+    with pytest.raises(argparse.ArgumentTypeError, match="holds no slhsp package"):
+        bench.parse_variant(f"before@{tmp_path / 'nowhere'}=")
