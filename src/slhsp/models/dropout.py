@@ -93,44 +93,42 @@ def _hf_attention(
     **kwargs: Any,
 ) -> tuple[Tensor, None]:
     """A Hugging Face attention function: transformers' SDPA one, except in training with
-    dropout on the CPU, where the weights get :func:`dropout` (same masks, bias and scale)."""
+    dropout on the CPU with a position bias (the T5's, which folds the masks into it), where
+    the weights get :func:`dropout` (same masks, bias and scale)."""
     from transformers.integrations.sdpa_attention import (
         create_position_bias_mask,
         sdpa_attention_forward,
     )
 
-    if not (module.training and dropout > 0 and query.device.type == "cpu"):
+    if not (
+        module.training and dropout > 0 and query.device.type == "cpu" and position_bias is not None
+    ):
         return sdpa_attention_forward(
             module, query, key, value, attention_mask, dropout=dropout, scaling=scaling,
             is_causal=is_causal, position_bias=position_bias, **kwargs,
         )  # fmt: skip
     causal = is_causal if is_causal is not None else getattr(module, "is_causal", True)
     causal = query.shape[2] > 1 and attention_mask is None and causal
-    if position_bias is not None:
-        attention_mask = create_position_bias_mask(
-            position_bias, attention_mask, causal, query, key
-        )
-    elif causal:
-        attention_mask = torch.ones(
-            query.shape[2], key.shape[2], dtype=torch.bool, device=query.device
-        ).tril()
-    output = attention(query, key, value, attention_mask, dropout, scaling)
+    mask = create_position_bias_mask(position_bias, attention_mask, causal, query, key)
+    output = attention(query, key, value, mask, dropout, scaling)
     return output.transpose(1, 2).contiguous(), None
 
 
 def use_fast_dropout(model: nn.Module) -> nn.Module:
     """Switch ``model``'s training dropout to :func:`dropout`, in place; returns ``model``."""
-    for parent in list(model.modules()):
+    modules = list(model.modules())
+    for parent in modules:
         for name, child in parent.named_children():
             if type(child) is nn.Dropout:
                 setattr(parent, name, Dropout(child.p))
         if hasattr(parent, "fast_dropout"):  # slhsp.models.blocks.Attention
             parent.fast_dropout = True
-        if hasattr(parent, "set_attn_implementation") and hasattr(parent, "config"):
-            from transformers import AttentionInterface, AttentionMaskInterface
-            from transformers.masking_utils import sdpa_mask
+    hugging_face = [m for m in modules if hasattr(m, "set_attn_implementation")]
+    if hugging_face:
+        from transformers import AttentionInterface, AttentionMaskInterface
+        from transformers.masking_utils import sdpa_mask
 
-            AttentionInterface.register(HF_ATTENTION, _hf_attention)
-            AttentionMaskInterface.register(HF_ATTENTION, sdpa_mask)
-            parent.set_attn_implementation(HF_ATTENTION)
+        AttentionInterface.register(HF_ATTENTION, _hf_attention)
+        AttentionMaskInterface.register(HF_ATTENTION, sdpa_mask)
+        hugging_face[0].set_attn_implementation(HF_ATTENTION)  # (its submodels follow)
     return model
