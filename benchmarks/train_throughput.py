@@ -58,7 +58,7 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=300, help="train episodes to use")
     parser.add_argument("--stages", default="separator,skills,prior,describer")
     parser.add_argument("--repeats", type=int, default=3, help="timed runs per stage (median)")
-    parser.add_argument("--threads", type=int, default=0, help="torch threads (0: default)")
+    parser.add_argument("--threads", type=int, default=0, help="torch threads (0: free cores)")
     parser.add_argument("--json", help="also write the figures to this JSON file")
     parser.add_argument(
         "--kernels", action="store_true",
@@ -70,6 +70,7 @@ def main() -> None:
         torch.set_num_threads(args.threads)
     overrides = [*args.overrides, "trainer.progress=false", "data.seg_percent=100"]
     overrides += ["data.ann_percent=100", f"data.max_episodes={args.episodes}"]
+    overrides.append(f"trainer.num_threads={args.threads}")  # else the run takes the free cores
     if args.train:
         overrides.append(f"data.train={args.train}")
     config = load_config(args.config, overrides)

@@ -70,6 +70,35 @@ def test_observation_pooling_benchmark_reports_a_ratio() -> None:
     assert row["speedup"] == row["dense_ms"] / row["filled_rows_ms"] > 0
 
 
+def test_describer_logits_benchmark_times_both_losses_and_they_agree() -> None:
+    out = subprocess.run(
+        [sys.executable, str(REPO / "benchmarks" / "describer_logits.py"), "--config", "tiny",
+         "--synthetic", "12", "--batches", "2", "--repeats", "1", "--threads", "1", "--json"],
+        check=True, capture_output=True, text=True, timeout=300,
+    ).stdout  # fmt: skip
+    row = json.loads(out)
+    assert row["speedup"] == row["real_tokens_units_per_s"] / row["full_vocabulary_units_per_s"]
+    assert row["threads"] == 1 and len(row["rates"]["real_tokens"]) == 1
+
+
+def test_the_former_full_vocabulary_loss_equals_the_describers(tmp_path: Path) -> None:
+    from slhsp.config import load_config
+    from slhsp.training.run import Spaces
+    from slhsp.training.stages import describer_job, prepare_run
+    from slhsp.training.synthetic import SPACE, SPEC, synthetic_episodes
+
+    bench = _benchmark("describer_logits")
+    config = load_config("tiny", ["trainer.progress=false", "data.ann_percent=100"])
+    run = prepare_run(config, tmp_path, synthetic_episodes(6), {}, Spaces(SPEC, SPACE))
+    job = describer_job(run)
+    batch = job.collate(job.dataset[:5])
+    assert (batch["labels"] == -100).any()
+    job.model.eval()
+    got, expected = job.loss_fn(job.model, batch), bench.full_vocabulary_loss(job.model, batch)
+    torch.testing.assert_close(got.total, expected.total)
+    assert got.metrics["token_accuracy"] == expected.metrics["token_accuracy"]
+
+
 def test_pipeline_variants_may_name_another_checkouts_source(tmp_path: Path) -> None:
     bench = _benchmark("cpu_pipeline")
     assert bench.parse_variant("after=") == ("after", [])

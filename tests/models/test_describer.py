@@ -101,6 +101,36 @@ def test_long_inputs_drop_the_oldest_instructions_first() -> None:
     assert "last: put the apple in the microwave" in text
 
 
+def test_logits_and_loss_are_the_t5s_own_on_the_real_target_tokens() -> None:
+    """The forward projects only the real target tokens onto the vocabulary: the same logits,
+    loss and accuracies as the T5's full teacher-forced output with its padding dropped."""
+    import torch.nn.functional as F
+
+    describer = _describer()
+    targets = [describer.target_ids(t) for t in (PLAN[0], PLAN[2], None)]
+    inputs = [describer.input_ids("heat an apple", PLAN[:j]) for j in range(3)]
+    fit(describer, inputs, targets, steps=8)  # partly trained: some tokens right, some wrong
+    describer.eval()
+    batch = describer.collate_texts(inputs, targets)
+    labels = batch["labels"]
+    assert (labels == -100).any()  # the batch has padding to drop
+    real = labels != -100
+    decoder_ids = describer.model.prepare_decoder_input_ids_from_labels(labels=labels)
+    full = describer.model(
+        batch["input_ids"], batch["attention_mask"], decoder_input_ids=decoder_ids
+    ).logits
+    logits = describer(**batch)
+    assert logits.shape == (int(real.sum()), full.shape[-1])
+    torch.testing.assert_close(logits, full[real])
+    out = describer.loss(logits, labels)
+    expected = F.cross_entropy(full.transpose(1, 2), labels, ignore_index=-100, reduction="sum")
+    torch.testing.assert_close(out.total, expected)
+    right = (full.argmax(-1) == labels) & real
+    assert int(out.metrics["token_accuracy"]) == int(right.sum())
+    whole = (right | ~real).all(-1)
+    assert out.metrics["sequence_accuracy"] == (whole.sum(), 3.0)
+
+
 def test_end_of_plan_target_is_its_own_token() -> None:
     describer = _describer()
     assert describer.target_ids(None) == [describer.end_id, describer.eos_id]

@@ -97,9 +97,7 @@ class Labeler(nn.Module):
     def loss(self, batch: dict[str, Tensor]) -> LossOutput:
         """Token cross-entropy of the target texts, summed (unit: a target token)."""
         embeds, mask = self.encoder_inputs(batch)
-        logits = self.text.model(
-            inputs_embeds=embeds, attention_mask=mask, labels=batch["labels"]
-        ).logits
+        logits = self.text(None, mask, batch["labels"], inputs_embeds=embeds)
         return self.text.loss(logits, batch["labels"])
 
     @torch.no_grad()

@@ -216,27 +216,46 @@ class Describer(nn.Module):
 
     # ---- training -----------------------------------------------------------------------
 
-    def forward(self, input_ids: Tensor, attention_mask: Tensor, labels: Tensor) -> Tensor:
-        """Teacher-forced next-token logits of the target."""
-        # input_ids, attention_mask: [B, L]; labels: [B, M] (IGNORE on padding) -> [B, M, V]
-        ids = self.model.prepare_decoder_input_ids_from_labels(labels=labels)  # (no own loss)
-        return self.model(input_ids, attention_mask, decoder_input_ids=ids).logits
+    def forward(
+        self,
+        input_ids: Tensor | None,
+        attention_mask: Tensor,
+        labels: Tensor,
+        inputs_embeds: Tensor | None = None,
+    ) -> Tensor:
+        """Teacher-forced next-token logits of the real target tokens (``labels`` not IGNORE),
+        in row-major order; the encoder reads ``input_ids`` or ``inputs_embeds``."""
+        # input_ids, attention_mask: [B, L] (inputs_embeds: [B, L, D]); labels: [B, M] -> [N, V]
+        t5 = self.model
+        encoded = t5.get_encoder()(
+            input_ids=input_ids, attention_mask=attention_mask, inputs_embeds=inputs_embeds
+        ).last_hidden_state
+        decoded = t5.get_decoder()(
+            input_ids=t5.prepare_decoder_input_ids_from_labels(labels=labels),
+            encoder_hidden_states=encoded,
+            encoder_attention_mask=attention_mask,
+            use_cache=False,
+        ).last_hidden_state
+        # the vocabulary projection only where a target token is (not on the padding)
+        hidden = decoded[labels != IGNORE]
+        if t5.config.scale_decoder_outputs:
+            hidden = hidden * (t5.config.d_model**-0.5)
+        return t5.lm_head(hidden)
 
     def loss(self, logits: Tensor, labels: Tensor) -> LossOutput:
         """Token cross-entropy summed over target tokens (unit: a target token)."""
-        # logits: [B, M, V]; labels: [B, M]
-        losses = F.cross_entropy(
-            logits.transpose(1, 2), labels, ignore_index=IGNORE, reduction="none"
-        )
+        # logits: [N, V] (forward's, one row per real target token); labels: [B, M]
         real = labels != IGNORE
-        right = (logits.argmax(-1) == labels) & real
-        whole = (right | ~real).all(-1)
+        targets = labels[real]
+        wrong = (logits.argmax(-1) != targets).float()
+        rows = real.nonzero()[:, 0]
+        wrong_per_row = torch.zeros(len(labels), device=labels.device).index_add_(0, rows, wrong)
         return LossOutput(
-            total=losses.sum(),
+            total=F.cross_entropy(logits, targets, reduction="sum"),
             count=real.sum(),
             metrics={
-                "token_accuracy": right.sum(),
-                "sequence_accuracy": (whole.sum(), float(len(whole))),
+                "token_accuracy": len(targets) - wrong.sum(),
+                "sequence_accuracy": ((wrong_per_row == 0).sum(), float(len(labels))),
             },
         )
 
