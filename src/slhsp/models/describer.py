@@ -225,39 +225,11 @@ class Describer(nn.Module):
     ) -> Tensor:
         """Teacher-forced next-token logits of the real target tokens (``labels`` not IGNORE),
         in row-major order; the encoder reads ``input_ids`` or ``inputs_embeds``."""
-        # input_ids, attention_mask: [B, L] (inputs_embeds: [B, L, D]); labels: [B, M] -> [N, V]
-        t5 = self.model
-        encoded = t5.get_encoder()(
-            input_ids=input_ids, attention_mask=attention_mask, inputs_embeds=inputs_embeds
-        ).last_hidden_state
-        decoded = t5.get_decoder()(
-            input_ids=t5.prepare_decoder_input_ids_from_labels(labels=labels),
-            encoder_hidden_states=encoded,
-            encoder_attention_mask=attention_mask,
-            use_cache=False,
-        ).last_hidden_state
-        # the vocabulary projection only where a target token is (not on the padding)
-        hidden = decoded[labels != IGNORE]
-        if t5.config.scale_decoder_outputs:
-            hidden = hidden * (t5.config.d_model**-0.5)
-        return t5.lm_head(hidden)
+        return target_token_logits(self.model, input_ids, attention_mask, labels, inputs_embeds)
 
     def loss(self, logits: Tensor, labels: Tensor) -> LossOutput:
         """Token cross-entropy summed over target tokens (unit: a target token)."""
-        # logits: [N, V] (forward's, one row per real target token); labels: [B, M]
-        real = labels != IGNORE
-        targets = labels[real]
-        wrong = (logits.argmax(-1) != targets).float()
-        rows = real.nonzero()[:, 0]
-        wrong_per_row = torch.zeros(len(labels), device=labels.device).index_add_(0, rows, wrong)
-        return LossOutput(
-            total=F.cross_entropy(logits, targets, reduction="sum"),
-            count=real.sum(),
-            metrics={
-                "token_accuracy": len(targets) - wrong.sum(),
-                "sequence_accuracy": ((wrong_per_row == 0).sum(), float(len(labels))),
-            },
-        )
+        return target_token_loss(logits, labels)
 
     def collate_texts(
         self, inputs: Sequence[Sequence[int]], targets: Sequence[Sequence[int]] | None = None
@@ -346,6 +318,49 @@ class Describer(nn.Module):
         )
         ends = (self.eos_id, self.end_id)
         return [decoded_text(self.tokenizer, row[1:].tolist(), ends) for row in out]
+
+
+def target_token_logits(
+    t5: T5ForConditionalGeneration,
+    input_ids: Tensor | None,
+    attention_mask: Tensor,
+    labels: Tensor,
+    inputs_embeds: Tensor | None = None,
+) -> Tensor:
+    """The T5's teacher-forced logits at the real target tokens only: [N, V], row-major."""
+    # input_ids, attention_mask: [B, L] (inputs_embeds: [B, L, D]); labels: [B, M] -> [N, V]
+    encoded = t5.get_encoder()(
+        input_ids=input_ids, attention_mask=attention_mask, inputs_embeds=inputs_embeds
+    ).last_hidden_state
+    decoded = t5.get_decoder()(
+        input_ids=t5.prepare_decoder_input_ids_from_labels(labels=labels),
+        encoder_hidden_states=encoded,
+        encoder_attention_mask=attention_mask,
+        use_cache=False,
+    ).last_hidden_state
+    # the vocabulary projection only where a target token is (not on the padding)
+    hidden = decoded[labels != IGNORE]
+    if t5.config.scale_decoder_outputs:
+        hidden = hidden * (t5.config.d_model**-0.5)
+    return t5.lm_head(hidden)
+
+
+def target_token_loss(logits: Tensor, labels: Tensor) -> LossOutput:
+    """Token cross-entropy of ``target_token_logits`` [N, V] summed over the real tokens of
+    ``labels`` [B, M], with token and whole-sequence accuracy (unit: a target token)."""
+    real = labels != IGNORE
+    targets = labels[real]
+    wrong = (logits.argmax(-1) != targets).float()
+    rows = real.nonzero()[:, 0]
+    wrong_per_row = torch.zeros(len(labels), device=labels.device).index_add_(0, rows, wrong)
+    return LossOutput(
+        total=F.cross_entropy(logits, targets, reduction="sum"),
+        count=real.sum(),
+        metrics={
+            "token_accuracy": len(targets) - wrong.sum(),
+            "sequence_accuracy": ((wrong_per_row == 0).sum(), float(len(labels))),
+        },
+    )
 
 
 def decoded_text(
