@@ -23,13 +23,15 @@ import tempfile
 
 import torch
 
-from slhsp.config import load_config
 from slhsp.models.describer import IGNORE, Describer
 from slhsp.models.loss import LossOutput
-from slhsp.training.run import Spaces
-from slhsp.training.stages import describer_job, prepare_run
-from slhsp.training.synthetic import SPACE, SPEC, synthetic_episodes
-from slhsp.training.throughput import bare_step_rate, trainer_batches
+from slhsp.training.stages import describer_job
+from slhsp.training.throughput import (
+    add_run_arguments,
+    bare_step_rate,
+    benchmark_run,
+    trainer_batches,
+)
 
 
 def full_vocabulary_loss(model: Describer, batch: dict[str, torch.Tensor]) -> LossOutput:
@@ -45,28 +47,14 @@ def full_vocabulary_loss(model: Describer, batch: dict[str, torch.Tensor]) -> Lo
 def main() -> None:
     """Time both losses, alternating, and print their medians and the ratio (or JSON)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--config", default="cpu", help="preset or YAML file")
-    parser.add_argument("--train", help="train episode store (default: the config's data.train)")
-    parser.add_argument("--synthetic", type=int, help="use N synthetic episodes instead")
-    parser.add_argument("--episodes", type=int, default=300, help="train episodes to use")
+    add_run_arguments(parser)
     parser.add_argument("--batches", type=int, default=40, help="batches per timing")
     parser.add_argument("--repeats", type=int, default=3, help="alternating timings (median)")
-    parser.add_argument("--threads", type=int, default=0, help="torch threads (0: free cores)")
     parser.add_argument("--json", action="store_true", help="print one JSON line")
-    parser.add_argument("overrides", nargs="*", help="config key=value overrides")
     args = parser.parse_args()
-    if args.threads:
-        torch.set_num_threads(args.threads)
-    overrides = [*args.overrides, "trainer.progress=false", "data.ann_percent=100"]
-    overrides += [f"data.max_episodes={args.episodes}", f"trainer.num_threads={args.threads}"]
-    if args.train:
-        overrides.append(f"data.train={args.train}")
-    config = load_config(args.config, overrides)
-    train = spaces = None
-    if args.synthetic:
-        train, spaces = synthetic_episodes(args.synthetic), Spaces(SPEC, SPACE)
     with tempfile.TemporaryDirectory() as folder:
-        run = prepare_run(config, folder, train=train, valid={}, spaces=spaces)
+        run = benchmark_run(args, folder, [])
+        config = run.config
         job = describer_job(run)
         batches = trainer_batches(
             job.dataset, job.collate, job.optim.batch_size, 0, 0, job.lengths

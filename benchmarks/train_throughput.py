@@ -33,53 +33,41 @@ import time
 
 import torch
 
-from slhsp.config import load_config
 from slhsp.training.examples import SkillExample, ends_of, steps_of
-from slhsp.training.run import Spaces, build_skills
+from slhsp.training.run import build_skills
 from slhsp.training.stages import (
     StageJob,
     describer_job,
     one_per_trajectory,
-    prepare_run,
     prior_job,
     separator_job,
     skills_job,
 )
-from slhsp.training.synthetic import SPACE, SPEC, synthetic_episodes
-from slhsp.training.throughput import bare_step_rate, trainer_batches, trainer_overhead
+from slhsp.training.throughput import (
+    add_run_arguments,
+    bare_step_rate,
+    benchmark_run,
+    trainer_batches,
+    trainer_overhead,
+)
 
 
 def main() -> None:
     """Print one row per stage: fit units/s, bare units/s, ratio (and write --json)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--config", default="cpu", help="preset or YAML file")
-    parser.add_argument("--train", help="train episode store (default: the config's data.train)")
-    parser.add_argument("--synthetic", type=int, help="use N synthetic episodes instead")
-    parser.add_argument("--episodes", type=int, default=300, help="train episodes to use")
+    add_run_arguments(parser)
     parser.add_argument("--stages", default="separator,skills,prior,describer")
     parser.add_argument("--repeats", type=int, default=3, help="timed runs per stage (median)")
-    parser.add_argument("--threads", type=int, default=0, help="torch threads (0: free cores)")
     parser.add_argument("--json", help="also write the figures to this JSON file")
     parser.add_argument(
         "--kernels", action="store_true",
         help="compare bare steps with torch's dropout and loop AdamW against the trainer's kernels",
     )  # fmt: skip
-    parser.add_argument("overrides", nargs="*", help="config key=value overrides")
     args = parser.parse_args()
-    if args.threads:
-        torch.set_num_threads(args.threads)
-    overrides = [*args.overrides, "trainer.progress=false", "data.seg_percent=100"]
-    overrides += ["data.ann_percent=100", f"data.max_episodes={args.episodes}"]
-    overrides.append(f"trainer.num_threads={args.threads}")  # else the run takes the free cores
-    if args.train:
-        overrides.append(f"data.train={args.train}")
-    config = load_config(args.config, overrides)
-    train = spaces = None
-    if args.synthetic:
-        train, spaces = synthetic_episodes(args.synthetic), Spaces(SPEC, SPACE)
     rows = []
     with tempfile.TemporaryDirectory() as folder:
-        run = prepare_run(config, folder, train=train, valid={}, spaces=spaces)
+        run = benchmark_run(args, folder, ["data.seg_percent=100"])
+        config = run.config
         for name in args.stages.split(","):
             job = _job(run, name)
             if args.kernels:

@@ -8,6 +8,7 @@ on the same batches, and returns both rates and their ratio (1.0: the trainer co
 
 from __future__ import annotations
 
+import argparse
 import copy
 import tempfile
 import time
@@ -111,3 +112,34 @@ def trainer_overhead(
 def _synchronize(device: str | torch.device) -> None:
     if torch.device(device).type == "cuda":
         torch.cuda.synchronize()
+
+
+def add_run_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of a benchmark that builds a run's stages: preset, data, threads, overrides."""
+    parser.add_argument("--config", default="cpu", help="preset or YAML file")
+    parser.add_argument("--train", help="train episode store (default: the config's data.train)")
+    parser.add_argument("--synthetic", type=int, help="use N synthetic episodes instead")
+    parser.add_argument("--episodes", type=int, default=300, help="train episodes to use")
+    parser.add_argument("--threads", type=int, default=0, help="torch threads (0: free cores)")
+    parser.add_argument("overrides", nargs="*", help="config key=value overrides")
+
+
+def benchmark_run(args: argparse.Namespace, folder: str | Path, overrides: Sequence[str]) -> Any:
+    """A run in ``folder`` on the first ``--episodes`` train episodes (or synthetic ones), every
+    one annotated, no progress bars, ``--threads`` torch threads (0: the free cores)."""
+    from slhsp.config import load_config
+    from slhsp.training.run import Spaces
+    from slhsp.training.stages import prepare_run
+    from slhsp.training.synthetic import SPACE, SPEC, synthetic_episodes
+
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    chosen = [*args.overrides, *overrides, "trainer.progress=false", "data.ann_percent=100"]
+    chosen += [f"data.max_episodes={args.episodes}", f"trainer.num_threads={args.threads}"]
+    if args.train:
+        chosen.append(f"data.train={args.train}")
+    config = load_config(args.config, chosen)
+    train = spaces = None
+    if args.synthetic:
+        train, spaces = synthetic_episodes(args.synthetic), Spaces(SPEC, SPACE)
+    return prepare_run(config, folder, train=train, valid={}, spaces=spaces)
