@@ -18,8 +18,11 @@ from typing import Any
 
 import torch
 
-from slhsp.config import StageConfig, TrainerConfig
+from slhsp.config import StageConfig, TrainerConfig, load_config
 from slhsp.data.batching import epoch_batches
+from slhsp.training.run import Spaces
+from slhsp.training.stages import Run, prepare_run
+from slhsp.training.synthetic import SPACE, SPEC, synthetic_episodes
 from slhsp.training.trainer import LossFn, fit, normalised_loss, to_device, training_mode
 
 
@@ -124,14 +127,9 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("overrides", nargs="*", help="config key=value overrides")
 
 
-def benchmark_run(args: argparse.Namespace, folder: str | Path, overrides: Sequence[str]) -> Any:
+def benchmark_run(args: argparse.Namespace, folder: str | Path, overrides: Sequence[str]) -> Run:
     """A run in ``folder`` on the first ``--episodes`` train episodes (or synthetic ones), every
     one annotated, no progress bars, ``--threads`` torch threads (0: the free cores)."""
-    from slhsp.config import load_config
-    from slhsp.training.run import Spaces
-    from slhsp.training.stages import prepare_run
-    from slhsp.training.synthetic import SPACE, SPEC, synthetic_episodes
-
     if args.threads:
         torch.set_num_threads(args.threads)
     chosen = [*args.overrides, *overrides, "trainer.progress=false", "data.ann_percent=100"]
