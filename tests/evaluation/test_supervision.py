@@ -59,6 +59,7 @@ def test_oracles_and_a_navigator_reach_the_toy_goal_with_nothing_learned(
     if navigator != "scene":  # the scene navigator does not go to the expert's target poses
         assert outcome.subgoals_completed == outcome.subgoals == 6
         assert [r["subgoals_before"] for r in outcome.records] == list(range(6))
+    assert outcome.records[-1]["pose_free_after"] == outcome.subgoals == 6
 
 
 def test_an_unforced_step_ends_the_ceiling_episode_and_the_verdict_names_the_subgoal(
@@ -74,7 +75,8 @@ def test_an_unforced_step_ends_the_ceiling_episode_and_the_verdict_names_the_sub
                           navigate=True, oracles=ALL)  # fmt: skip
     assert not outcome.success and outcome.end_reason == "policy:no_oracle_action"
     assert outcome.verdict == SUBTASK_FAILED and outcome.failed_subgoal == "GotoLocation"
-    assert outcome.failed_instruction == 0
+    assert outcome.failed_instruction == len(outcome.records) - 1
+    assert outcome.failed_subgoal_pose_free == "PutObject"  # the interaction never reached
     # no toilet in the toy scene: the navigator goes where the next instruction acts, and where
     # that names nothing ("Finish.") after the last "Go to the toilet" it refuses, and the
     # record says why
@@ -86,6 +88,7 @@ def test_an_unforced_step_ends_the_ceiling_episode_and_the_verdict_names_the_sub
         "pick_heat_then_place_in_recep": {"GotoLocation": 1}
     }
     assert summary["navigator_refused"] == {"absent": 1}
+    assert summary["first_failed_subgoal_pose_free"] == {"PutObject": 1}
 
 
 def test_a_refusal_tells_an_absent_class_from_an_unreachable_one(

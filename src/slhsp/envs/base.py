@@ -161,9 +161,11 @@ class Environment(ABC):
         condition."""
         return int(self.goal_reached()), 1
 
-    def subgoals_completed(self) -> int | None:
+    def subgoals_completed(self, pose_free: bool = False) -> int | None:
         """How many subgoals of the episode's expert plan a whole-task run has completed, in
-        order (ALFRED's subgoal index); None when the environment does not track them."""
+        order (ALFRED's subgoal index; ``pose_free``: where a navigation subgoal also counts
+        once the subgoal after it is completed, wherever the agent stood); None when the
+        environment does not track them."""
         return None
 
     def subtask_subgoals(self, episode: Episode) -> list[tuple[int, int]] | None:

@@ -45,6 +45,7 @@ class TaskOutcome:
     verdict: str = ""  # success, subtask_failed, plan_ended (supervision.Verdict)
     failed_subgoal: str = ""  # the subgoal kind the first failed instruction waited for
     failed_instruction: int = -1  # that instruction's position
+    failed_subgoal_pose_free: str = ""  # the first interaction subgoal never completed
     records: tuple[dict, ...] = ()  # one per instruction (supervision.InstructionRecord)
 
 
@@ -99,10 +100,13 @@ def task_metrics(outcomes: Sequence[TaskOutcome]) -> dict[str, float]:
 
 def failure_summary(outcomes: Sequence[TaskOutcome]) -> dict[str, dict]:
     """How the episodes ended: verdict counts, the kind of the expert subgoal at which each
-    failed episode's first failed instruction stopped (overall and per task type), and how many
+    failed episode's first failed instruction stopped (overall and per task type), the first
+    interaction subgoal the pose-free index never passed (``first_failed_subgoal_pose_free``:
+    which interaction failed, where a navigator stood elsewhere than the expert), and how many
     navigation instructions the navigator refused, per reason (the policy executed them)."""
     verdicts: dict[str, int] = defaultdict(int)
     first: dict[str, int] = defaultdict(int)
+    pose_free: dict[str, int] = defaultdict(int)
     by_type: dict[str, dict[str, int]] = defaultdict(lambda: defaultdict(int))
     refused: dict[str, int] = defaultdict(int)
     for outcome in outcomes:
@@ -113,6 +117,8 @@ def failure_summary(outcomes: Sequence[TaskOutcome]) -> dict[str, dict]:
         if outcome.success or not outcome.failed_subgoal:
             continue
         first[outcome.failed_subgoal] += 1
+        if outcome.failed_subgoal_pose_free:
+            pose_free[outcome.failed_subgoal_pose_free] += 1
         by_type[outcome.task_type or "all"][outcome.failed_subgoal] += 1
     return {
         "verdicts": dict(sorted(verdicts.items())),
@@ -120,6 +126,7 @@ def failure_summary(outcomes: Sequence[TaskOutcome]) -> dict[str, dict]:
         "first_failed_subgoal_by_type": {
             t: dict(sorted(k.items())) for t, k in sorted(by_type.items())
         },
+        "first_failed_subgoal_pose_free": dict(sorted(pose_free.items())),
         "navigator_refused": dict(sorted(refused.items())),
     }
 

@@ -127,6 +127,7 @@ def run_tasks(
                 verdict=verdict.kind,
                 failed_subgoal=verdict.failed_subgoal,
                 failed_instruction=verdict.failed_instruction,
+                failed_subgoal_pose_free=verdict.failed_subgoal_pose_free,
                 records=tuple(record_rows(records)),
             )
         )

@@ -145,6 +145,9 @@ def _task_lines(section: Mapping[str, Any], nav: bool) -> list[str]:
     failures = section.get("failures", {})
     verdicts = ", ".join(f"{k} {v}" for k, v in failures.get("verdicts", {}).items())
     first = ", ".join(f"{k} {v}" for k, v in failures.get("first_failed_subgoal", {}).items())
+    pose_free = ", ".join(
+        f"{k} {v}" for k, v in failures.get("first_failed_subgoal_pose_free", {}).items()
+    )
     lines = [
         "## Tasks: v_task, goal conditions (GC) and their path-length-weighted versions (%)",
         "",
@@ -156,6 +159,8 @@ def _task_lines(section: Mapping[str, Any], nav: bool) -> list[str]:
         lines.append(f"verdicts: {verdicts}")
     if first:
         lines.append(f"first failed subgoal: {first}")
+    if pose_free:
+        lines.append(f"first failed interaction (pose-free index): {pose_free}")
     if nav:
         lines.append(f"navigator steps: {section.get('navigator_share', 0.0):.1f} % of all steps")
         refused = ", ".join(f"{k} {v}" for k, v in failures.get("navigator_refused", {}).items())

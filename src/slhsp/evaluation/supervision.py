@@ -19,6 +19,10 @@ who executes it:
   when the expert subtask that was current at its start has been completed by the checks
   (``check_met``), or at the step limit.
 
+The oracles follow the *pose-free* subgoal index (``env.subgoals_completed(pose_free=True)``:
+a GotoLocation also counts once the subgoal after it is completed), so that they work after a
+navigator that goes to its own pose (``scene``), where ALFRED's index stays at the Go to.
+
 ``oracles.plan`` gives the policy the ground-truth plan texts instead of its describer.
 
 Each instruction gets an :class:`InstructionRecord`: its text, who executed it, its steps (and
@@ -27,7 +31,9 @@ it ended, and the expert plan's subgoal index before and after it.
 An episode's verdict says which failure it was: ``success``, ``subtask_failed`` (the first
 instruction after which the subgoal index had not moved; its kind is the subgoal it was
 waiting for), or ``plan_ended`` (every instruction moved the index, but the plan ended
-before the goal was met).
+before the goal was met). Its ``failed_subgoal_pose_free`` is the first subgoal other than a
+GotoLocation that the pose-free index never passed: the interaction that failed, even where
+ALFRED's index stopped at a Go to the navigator ended elsewhere.
 """
 
 from __future__ import annotations
@@ -95,6 +101,7 @@ class InstructionRecord:
     end: str = ""
     subgoals_before: int | None = None
     subgoals_after: int | None = None
+    pose_free_after: int | None = None  # the pose-free index after it
     failed_actions: int = 0  # actions under it that failed (the environment's count)
     navigator_refused: str = ""  # +nav: why the navigator gave no path (absent, unreachable)
     actions: list[str] = field(default_factory=list)  # "Name" or "Name(Class)", "!" if failed
@@ -114,6 +121,7 @@ class Verdict:
     kind: str  # success, subtask_failed, plan_ended (or goal_not_met when untracked)
     failed_subgoal: str = ""  # the expert subgoal kind the failed instruction waited for
     failed_instruction: int = -1  # its position in the episode's instructions
+    failed_subgoal_pose_free: str = ""  # the first non-Go to subgoal the pose-free index missed
 
 
 @dataclass
@@ -222,7 +230,7 @@ class Supervisor:
         for i in self.state.running:
             track = self.tracks[i]
             if track.boundary is not None and track.queue is None:
-                done = self.envs[i].subgoals_completed()
+                done = self.envs[i].subgoals_completed(pose_free=True)
                 if done is not None and done >= track.boundary:
                     track.cause, track.boundary = CHECK_MET, None
                     ended.append(i)
@@ -252,13 +260,14 @@ class Supervisor:
         completed = env.subgoals_completed()
         if completed is None:
             return Verdict("goal_not_met")
+        missed = _first_interaction(env, env.subgoals_completed(pose_free=True))
         for k, record in enumerate(records):
             if record.progressed is False:
                 assert record.subgoals_before is not None
-                return Verdict(SUBTASK_FAILED, env.subgoal_kind(record.subgoals_before), k)
+                return Verdict(SUBTASK_FAILED, env.subgoal_kind(record.subgoals_before), k, missed)
         if end in PLAN_ENDS:
-            return Verdict(PLAN_ENDED, env.subgoal_kind(completed))
-        return Verdict(SUBTASK_FAILED, env.subgoal_kind(completed), len(records) - 1)
+            return Verdict(PLAN_ENDED, env.subgoal_kind(completed), failed_subgoal_pose_free=missed)
+        return Verdict(SUBTASK_FAILED, env.subgoal_kind(completed), len(records) - 1, missed)
 
     # ---- internals -------------------------------------------------------------------------
 
@@ -290,6 +299,7 @@ class Supervisor:
         record = track.records[-1]
         record.end = end
         record.subgoals_after = env.subgoals_completed()
+        record.pose_free_after = env.subgoals_completed(pose_free=True)
         record.failed_actions = env.failures - track.failures
 
     def _end_cause(self, i: int) -> str:
@@ -357,9 +367,21 @@ class Supervisor:
         ]
 
 
+def _first_interaction(env: Environment, completed: int | None) -> str:
+    """The kind of the first subgoal from index ``completed`` on that is no GotoLocation
+    (the last one's kind when only Go tos are left; "" past the end)."""
+    if completed is None:
+        return ""
+    k = completed
+    while env.subgoal_kind(k) == "GotoLocation" and env.subgoal_kind(k + 1):
+        k += 1
+    return env.subgoal_kind(k)
+
+
 def _current_subtask(env: Environment, episode: Episode) -> int | None:
-    """The first subtask of ``episode`` whose subgoals are not all completed (None: all are)."""
-    completed = env.subgoals_completed()
+    """The first subtask of ``episode`` whose subgoals are not all completed by the pose-free
+    index (None: all are)."""
+    completed = env.subgoals_completed(pose_free=True)
     spans = env.subtask_subgoals(episode)
     if completed is None or spans is None:
         return None

@@ -64,7 +64,9 @@ def test_replay_and_subtask_checks(toy_library: SceneLibrary, episodes) -> None:
 def test_navigate(toy_library: SceneLibrary, episodes) -> None:  # type: ignore[no-untyped-def]
     env = AlfredEnv(toy_library)
     env.reset(episodes[0])
-    assert env.navigate("fridge") == []  # already in reach (static reach: 80 degrees, 2 m)
+    # in reach already (static reach: 80 degrees, 2 m), but it steps as close as experts stand
+    assert [a for a, _ in env.navigate("fridge") or [None]] == [MOVE_AHEAD, ROTATE_LEFT]
+    env.reset(episodes[0])
     path = env.navigate("Go to the sink")  # behind the agent
     assert path is not None and len(path) == 2
     for action, argument in path:

@@ -185,6 +185,19 @@ def test_progress_advances_one_subgoal_at_a_time_in_plan_order(toy_library: Scen
     assert not progress.update(env.state, PICKUP) and not progress.done
 
 
+def test_pose_free_progress_passes_a_go_to_once_the_subgoal_after_it_holds(
+    toy_library: SceneLibrary,
+) -> None:
+    env = AlfredEnv(toy_library)
+    env.reset_trial(TrialRef("train", TOY_TASK, TOY_TRIAL))
+    assert [s.kind for s in env.trial.subgoals[:2]] == ["GotoLocation", "PickupObject"]
+    assert env.step(PICKUP, C["Apple"]).success  # in reach without a navigation step
+    assert env.subgoals_completed() == 0  # ALFRED: the Go to never held
+    assert env.subgoals_completed(pose_free=True) == 2
+    assert not env.step(PUT, C["Fridge"]).success  # nothing holds: neither index moves
+    assert env.subgoals_completed(pose_free=True) == 2 and env.subgoals_completed() == 0
+
+
 @pytest.mark.parametrize("kind", ["GotoLocation", "PickupObject", "PutObject", "HeatObject"])
 def test_expert_completes_each_subgoal_of_the_toy_trial(
     toy_library: SceneLibrary, kind: str

@@ -7,13 +7,15 @@ import pytest
 
 from slhsp.envs.alfred.actions import PICKUP, PUT, SLICE
 from slhsp.envs.alfred.env import AlfredEnv
+from slhsp.envs.alfred.geometry import GRID, relative_from
 from slhsp.envs.alfred.mentions import CLEAN, PICK, SWITCH, acted_on, mentioned_classes
 from slhsp.envs.alfred.mentions import PUT as PUT_KIND
 from slhsp.envs.alfred.mentions import SLICE as SLICE_KIND
-from slhsp.envs.alfred.navigator import path_to_instances
+from slhsp.envs.alfred.navigator import instance_poses, path_to_instances, shortest_path
 from slhsp.envs.alfred.objects import CLASS_ID, CLASSES
 from slhsp.envs.alfred.paths import TrialRef
 from slhsp.envs.alfred.scene import SceneLibrary
+from slhsp.envs.alfred.view import MOVABLE_REACH
 from tests.envs.alfred.conftest import APPLE, MICROWAVE, TOY_TASK, TOY_TRIAL
 
 
@@ -114,3 +116,21 @@ def test_a_path_to_an_instance_says_which_companion_is_in_reach(env: AlfredEnv) 
     assert (chosen, companion) == (basin, faucet)
     _, _, none = path_to_instances(state, [basin]) or ([], -1, -1)
     assert none is None
+
+
+def test_a_path_to_an_instance_prefers_to_stand_as_close_as_the_expert(env: AlfredEnv) -> None:
+    state = env.state
+    apple = state.index_of[APPLE]
+    nearest = shortest_path(state, {int(state.classes[apple])})  # anywhere in reach: the edge
+    assert nearest is not None
+    found = path_to_instances(state, [apple])
+    assert found is not None and found[1] == apple
+    for action in found[0]:
+        assert env.step(action).success
+    cell = state.scene.cells[state.cell].astype(float)[None] * GRID
+    distance = float(
+        relative_from(cell, state.rotation, state.camera_y, state.positions[apple])[0][0]
+    )
+    assert distance <= 0.75 < MOVABLE_REACH
+    assert len(found[0]) >= len(nearest)  # never shorter than the path to the nearest pose in reach
+    assert instance_poses(state, apple)[state.cell, state.rotation].any()  # still in reach

@@ -7,8 +7,9 @@ failed ones (ALFRED's limits: 1000 and 10). For subtask evaluation, ``replay(epi
 executes the expert's first t actions (they do not count against the limits) and
 ``start_subtask(episode, j)`` arms the check of subtask j. Subgoals are checked as ALFRED
 checks them (:mod:`slhsp.envs.alfred.subgoals`): in a whole task the expert plan's subgoal
-index advances after every step whose check holds (``subgoals_completed``), and the goal
-conditions are ALFRED's (``goal_conditions``, the GC metric).
+index advances after every step whose check holds (``subgoals_completed``; with
+``pose_free=True`` the index that also passes a GotoLocation once the subgoal after it holds),
+and the goal conditions are ALFRED's (``goal_conditions``, the GC metric).
 
 Navigators for "+nav" (``navigator=``): ``pose`` goes to the target pose of the expert
 plan's GotoLocation that the instruction names (the first not yet reached whose class
@@ -186,10 +187,14 @@ class AlfredEnv(Environment):
         assert trial.task_type is not None and trial.pddl is not None
         return goal_conditions(self.state, trial.task_type, trial.pddl)
 
-    def subgoals_completed(self) -> int | None:
+    def subgoals_completed(self, pose_free: bool = False) -> int | None:
         """How many subgoals of the expert plan have been completed in order (ALFRED's
-        subgoal index; in subtask mode counted from the armed subtask's first subgoal)."""
-        return None if self._progress is None else self._progress.completed
+        subgoal index; in subtask mode counted from the armed subtask's first subgoal);
+        ``pose_free``: a GotoLocation also counts once the subgoal after it is completed
+        (:mod:`slhsp.envs.alfred.subgoals`)."""
+        if self._progress is None:
+            return None
+        return self._progress.pose_free if pose_free else self._progress.completed
 
     def subgoal_kind(self, index: int) -> str:
         """The kind of the expert plan's subgoal ``index`` ("" past the end)."""

@@ -9,7 +9,10 @@ actions. Goals:
   :mod:`slhsp.envs.alfred.view`;
 - instances (``path_to_instances``): poses from which one of the given objects is in reach
   (with one of its companions, where some pose has both); it also says which one, so that the
-  interaction that follows can act on it (the ``scene`` navigator).
+  interaction that follows can act on it (the ``scene`` navigator). Among those it prefers the
+  poses about as close as ALFRED's expert stands (``CLOSE_REACH``: within 1 m of a movable,
+  1.25 m of a receptacle's centre; the expert acts from 0.75-0.8 m on average, where the edge
+  of reach is 1.5 and 2 m), and falls back to the others when no such pose can be reached.
 
 An object inside a closed container needs its outermost closed container in reach, and itself
 in reach once that is opened (when some pose has both).
@@ -36,6 +39,10 @@ from slhsp.envs.alfred.view import (
 )
 
 HORIZONS = tuple(range(HORIZON_MIN, HORIZON_MAX + 1, HORIZON_STEP))
+FULL_REACH = (MOVABLE_REACH, STATIC_REACH)
+PREFERRED_REACH = ((0.75, 0.75), (1.0, 1.0), (1.25, 1.5))
+"""The distances (metres to a movable object, to a static one's centre) within which
+``path_to_instances`` prefers to stand, closest first, before anywhere in reach."""
 
 
 def goal_poses(state: State, class_ids: set[int]) -> np.ndarray:
@@ -56,19 +63,24 @@ def _instances(state: State, class_ids: set[int]) -> list[int]:
     ]
 
 
-def instance_poses(state: State, index: int) -> np.ndarray:
+def instance_poses(state: State, index: int, reach: tuple[float, float] = FULL_REACH) -> np.ndarray:
     """[cells, 4, horizons] bool: poses from which object ``index`` can be acted on (inside a
-    closed container: the container in reach, and the object too where some pose has both)."""
+    closed container: the container in reach, and the object too where some pose has both)
+    from at most ``reach`` metres (movable, static; capped by the interaction rules')."""
     hidden, _ = state.masks()
     if not hidden[index]:
-        return _reach_poses(state, {index})
-    container = _reach_poses(state, {_outermost_closed(state, index)})
-    both = container & _reach_poses(state, {index})
+        return _reach_poses(state, {index}, reach)
+    container = _reach_poses(state, {_outermost_closed(state, index)}, reach)
+    both = container & _reach_poses(state, {index}, reach)
     return both if both.any() else container
 
 
-def _reach_poses(state: State, objects: set[int]) -> np.ndarray:
-    """Poses from which one of ``objects`` is in reach, as if nothing hid it."""
+def _reach_poses(
+    state: State, objects: set[int], reach: tuple[float, float] = FULL_REACH
+) -> np.ndarray:
+    """Poses from which one of ``objects`` is in reach, as if nothing hid it, from at most
+    ``reach`` metres (movable, static)."""
+    movable_reach, static_reach = min(reach[0], MOVABLE_REACH), min(reach[1], STATIC_REACH)
     scene = state.scene
     cells = scene.cells.astype(np.float64) * GRID
     goal = np.zeros((scene.num_cells, 4, len(HORIZONS)), dtype=bool)
@@ -80,21 +92,23 @@ def _reach_poses(state: State, objects: set[int]) -> np.ndarray:
         position = state.positions[index]
         for rotation in range(4):
             distance, angle, _ = relative_from(cells, rotation, camera_y, position)
-            ok = (distance <= STATIC_REACH) & (np.abs(angle) <= STATIC_REACH_ANGLE)
+            ok = (distance <= static_reach) & (np.abs(angle) <= STATIC_REACH_ANGLE)
             goal[ok, rotation, :] = True
-    for static, cell, rotation in scene.interaction_poses:
+    # the experts' own poses count only at full reach: a preferred reach is geometry alone
+    full = reach[0] >= MOVABLE_REACH and reach[1] >= STATIC_REACH
+    for static, cell, rotation in scene.interaction_poses if full else ():
         if static in statics:
             goal[cell, rotation, :] = True
     for index in movables:
         position = state.positions[index]
         for rotation in range(4):
             distance, angle, down = relative_from(cells, rotation, camera_y, position)
-            near = (distance <= MOVABLE_REACH) & (np.abs(angle) <= MOVABLE_REACH_ANGLE)
+            near = (distance <= movable_reach) & (np.abs(angle) <= MOVABLE_REACH_ANGLE)
             for h, horizon in enumerate(HORIZONS):
                 goal[:, rotation, h] |= near & (np.abs(down - horizon) <= MOVABLE_REACH_PITCH)
     # an expert's aim holds while the object is as moved as when the expert aimed (view.py)
     aims = {(state.ids[i], bool(state.moved[i])) for i in movables}
-    if aims:
+    if aims and full:
         for (cell, rotation, horizon), aimed in scene.aims.items():
             if horizon in HORIZONS and aims.intersection(aimed):
                 goal[cell, rotation, HORIZONS.index(horizon)] = True
@@ -140,7 +154,13 @@ def path_to_instances(
             mask = np.logical_or.reduce([m for _, m in both])
         masks.append(mask)
         together.append(both)
-    found = _search(state, np.logical_or.reduce(masks))
+    found = None
+    for reach in PREFERRED_REACH:
+        close = [m & instance_poses(state, i, reach) for m, i in zip(masks, objects, strict=True)]
+        found = _search(state, np.logical_or.reduce(close))
+        if found is not None:
+            break
+    found = found or _search(state, np.logical_or.reduce(masks))
     if found is None:
         return None
     actions, (cell, rotation, h) = found

@@ -20,6 +20,12 @@ the expert plan:
   cooled object back (as ALFRED's staged cool reward).
 - SliceObject: the plan's object is sliced. ToggleObject: the plan's object is on.
 
+Beside ALFRED's index, :class:`SubgoalProgress` keeps a *pose-free* one for diagnosis: there a
+GotoLocation also counts as completed when the subgoal after it is completed while it is
+current, wherever the agent stood. ALFRED's index stops at the first GotoLocation whose target
+pose a navigator did not reach (the ``scene`` navigator goes to its own pose), so under it
+every failure would read "GotoLocation"; the pose-free index says which interaction failed.
+
 Slices are the exception ALFRED makes too: any piece of the same whole stands for a piece (one
 apple slice for another), so the pieces of one object are one instance here.
 """
@@ -163,6 +169,7 @@ class SubgoalProgress:
         self.last = len(self.plan) - 1 if last is None else last
         self.armed = [ArmedSubgoal.of(state, s, self.plan) for s in self.plan]
         self.index = first
+        self.pose_free = first
 
     @property
     def completed(self) -> int:
@@ -180,8 +187,24 @@ class SubgoalProgress:
         return None if self.done else self.plan[self.index]
 
     def update(self, state: State, last_action: int) -> bool:
-        """Check the current subgoal after a step; True when it was completed by it."""
+        """Check the current subgoal after a step (both indices); True when ALFRED's index
+        moved."""
+        self._update_pose_free(state, last_action)
         if self.done or not self.armed[self.index].holds(state, last_action):
             return False
         self.index += 1
         return True
+
+    def _update_pose_free(self, state: State, last_action: int) -> None:
+        k = self.pose_free
+        if k > self.last:
+            return
+        if self.armed[k].holds(state, last_action):
+            self.pose_free = k + 1
+        elif (
+            self.plan[k].kind == "GotoLocation"
+            and k < self.last
+            and self.plan[k + 1].kind != "GotoLocation"
+            and self.armed[k + 1].holds(state, last_action)
+        ):
+            self.pose_free = k + 2
