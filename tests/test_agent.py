@@ -380,3 +380,28 @@ def test_an_interaction_acts_only_on_a_class_the_observation_shows(
     # on by default; the synthetic environment reads no classes, so nothing is restricted
     assert AgentConfig().arguments_in_view
     assert HierarchicalAgent.load(synthetic_run).seen_arguments is None
+
+
+def test_without_its_describer_the_agent_follows_the_plan_oracle_as_its_describer_would(
+    synthetic_run: Path, agent: HierarchicalAgent
+) -> None:
+    from slhsp.evaluation.supervision import Oracles
+
+    class Tracked(SyntheticEnv):
+        """Says it tracks subgoals, so that the plan oracle may run on it."""
+
+        def subgoals_completed(self, pose_free: bool = False) -> int | None:
+            return 0
+
+    episodes = EPISODES[:6]
+    given = HierarchicalAgent.load(synthetic_run, with_describer=False)
+    assert given.planner is None
+    with pytest.raises(ValueError, match="without a planner"):
+        given.start([episodes[0].goal])
+    given.follow_given_plans()
+    oracle = run_tasks(given, [Tracked() for _ in episodes], episodes, oracles=Oracles(plan=True))
+    described = run_tasks(agent, [SyntheticEnv() for _ in episodes], episodes)
+    for a, b in zip(oracle, described, strict=True):
+        assert a.instructions == b.instructions
+        assert (a.success, a.steps) == (b.success, b.steps)
+        assert [r["actions"] for r in a.records] == [r["actions"] for r in b.records]

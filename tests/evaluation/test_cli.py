@@ -83,6 +83,9 @@ def test_evaluate_fails_clearly(run: Path, tmp_path: Path) -> None:
     (partial / "describer" / "done.json").unlink()
     code, output = _evaluate(partial, "--online")
     assert code == 2 and "'describer'" in output
+    # the plan oracle needs no describer (BabyAI then refuses oracles: no subgoals tracked)
+    code, output = _evaluate(partial, "--online", "--oracle", "plan")
+    assert code == 2 and "'describer'" not in output and "subgoals" in output, output
     code, output = _evaluate(partial, "--subtasks", "--offline", "--instructions", "plan")
     assert code == 0, output
     code, output = _evaluate(run, "steps=3")

@@ -31,7 +31,7 @@ from slhsp.agent.parts import (
     prefix_batch,
     with_forced,
 )
-from slhsp.agent.planners import assign_instructions
+from slhsp.agent.planners import GivenPlans, assign_instructions
 from slhsp.agent.policy import (
     MAX_SUBTASK_STEPS,
     STOP_ACTION,
@@ -197,6 +197,11 @@ class LockstepAgent:
             if fresh:
                 self._condition(state, fresh)
         return list(state.instructions)
+
+    def follow_given_plans(self) -> None:
+        """Without a planner (loaded without its describer), plan only from ``set_plans``."""
+        if self.planner is None:
+            self.planner = GivenPlans()
 
     def set_plans(self, state: AgentState, plans: Sequence[Sequence[str]]) -> None:
         """Follow ``plans`` (one list of instruction texts per episode) instead of the

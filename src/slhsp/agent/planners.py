@@ -1,4 +1,5 @@
-"""Planners: the describer (paper 3.4) and the goal as the only instruction (seq2seq).
+"""Planners: the describer (paper 3.4), the goal as the only instruction (seq2seq), and given
+plans (the plan oracle, :class:`GivenPlans`).
 
 A grounded describer (``describer.grounded``, beyond the paper) plans in closed loop: nothing
 is written ahead, and each next instruction reads the episode's grounding (how each earlier
@@ -98,6 +99,30 @@ class GoalPlanner:
     ) -> list[str | None]:
         """The goal."""
         return list(goals)
+
+
+class GivenPlans:
+    """The plan oracle's planner: the plans come from outside (``LockstepAgent.set_plans``);
+    an episode without one has nothing to do."""
+
+    stepwise = True
+    grounded = False
+    observation_reader = None
+
+    def plan_ahead(
+        self, goals: Sequence[str], plans: Sequence[Sequence[str]]
+    ) -> list[list[str | None]] | None:
+        """Nothing is written ahead: ``set_plans`` does."""
+        return None
+
+    def next_instructions(
+        self,
+        goals: Sequence[str],
+        plans: Sequence[Sequence[str]],
+        groundings: Sequence[Grounding] | None = None,
+    ) -> list[str | None]:
+        """The end of the plan (only a plan given by ``set_plans`` is followed)."""
+        return [None] * len(goals)
 
 
 def assign_instructions(state: AgentState, planner: Planner, max_subtasks: int) -> list[int]:

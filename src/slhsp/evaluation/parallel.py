@@ -67,18 +67,25 @@ class EpisodeSource:
 
 @dataclass(frozen=True)
 class RunPolicy:
-    """Loads the agent of a run folder (``slhsp.methods.load_policy``) in each worker."""
+    """Loads the agent of a run folder (``slhsp.methods.load_policy``) in each worker;
+    ``given_plans``: without its planner, to follow the plan oracle's plans (the describer
+    need not be trained)."""
 
     run_dir: str
     with_planner: bool = True
     device: str = "cpu"
     agent: AgentConfig | None = None
+    given_plans: bool = False
 
     def __call__(self) -> Any:
         """The loaded policy."""
         from slhsp.methods import load_policy
 
-        return load_policy(self.run_dir, self.device, self.agent, self.with_planner)
+        policy = load_policy(self.run_dir, self.device, self.agent, self.with_planner)
+        follow = getattr(policy, "follow_given_plans", None)
+        if self.given_plans and follow is not None:
+            follow()
+        return policy
 
 
 @dataclass(frozen=True)

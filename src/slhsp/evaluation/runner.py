@@ -127,11 +127,18 @@ def split_store(run_dir: Path, config: Config, split: str, store: Path | None = 
 
 
 def check_networks(
-    run_dir: Path, method: Method, parts: Sequence[str], sources: Sequence[str]
+    run_dir: Path,
+    method: Method,
+    parts: Sequence[str],
+    sources: Sequence[str],
+    given_plans: bool = False,
 ) -> None:
-    """Raise EvaluationError naming the first network a requested part needs and lacks."""
+    """Raise EvaluationError naming the first network a requested part needs and lacks
+    (``given_plans``: the plan oracle writes the task part's plans, so no describer)."""
     for part in parts:
         needed = list(method.inference_stages.get(part, ()))
+        if part == "tasks" and given_plans and "describer" in needed:
+            needed.remove("describer")
         if part == "offline" and "describer" in sources and "describer" in method.stages:
             needed.append("describer")
         for stage in needed:
@@ -194,7 +201,7 @@ def evaluate_run(
     if oracles.names and "subtasks" in parts:
         raise EvaluationError("--oracle applies to whole tasks: evaluate with --online only")
     store = split_store(run_dir, config, options.split, options.store)
-    check_networks(run_dir, method, parts, options.sources)
+    check_networks(run_dir, method, parts, options.sources, given_plans=oracles.plan)
     agent = _agent_config(config, options.agent_overrides)
     if options.nav and not EnvironmentSpec(config.data.env).has_navigator:
         raise EvaluationError(f"--nav: the {config.data.env} environment has no navigator")
@@ -341,7 +348,11 @@ def _compute(
         seed=config.seed,
         oracles=options.oracles if part == "tasks" else (),
     )
-    make_policy = RunPolicy(str(run_dir), with_planner=part == "tasks", agent=agent)
+    given_plans = part == "tasks" and Oracles.parse(job.oracles).plan
+    make_policy = RunPolicy(
+        str(run_dir), with_planner=part == "tasks" and not given_plans, agent=agent,
+        given_plans=given_plans,
+    )  # fmt: skip
     source = EpisodeSource(
         store=store.resolve(), limit=options.limit, step_templates=step_templater(config.data)
     )
