@@ -101,25 +101,14 @@ class GoalPlanner:
         return list(goals)
 
 
-class GivenPlans:
-    """The plan oracle's planner: the plans come from outside (``LockstepAgent.set_plans``);
-    an episode without one has nothing to do."""
+class GivenPlans(GoalPlanner):
+    """The plan oracle's planner: the plans come from outside (``LockstepAgent.set_plans``,
+    which writes them ahead); an episode without one has nothing to do."""
 
     stepwise = True
-    grounded = False
-    observation_reader = None
-
-    def plan_ahead(
-        self, goals: Sequence[str], plans: Sequence[Sequence[str]]
-    ) -> list[list[str | None]] | None:
-        """Nothing is written ahead: ``set_plans`` does."""
-        return None
 
     def next_instructions(
-        self,
-        goals: Sequence[str],
-        plans: Sequence[Sequence[str]],
-        groundings: Sequence[Grounding] | None = None,
+        self, goals: Sequence[str], plans: Sequence[Sequence[str]], groundings: object = None
     ) -> list[str | None]:
         """The end of the plan (only a plan given by ``set_plans`` is followed)."""
         return [None] * len(goals)
