@@ -110,3 +110,24 @@ def test_pipeline_variants_may_name_another_checkouts_source(tmp_path: Path) -> 
     assert bench.source_env("after") is None
     with pytest.raises(argparse.ArgumentTypeError, match="holds no slhsp package"):
         bench.parse_variant(f"before@{tmp_path / 'nowhere'}=")
+
+
+def test_interaction_distance_measures_the_expert_and_the_scene_navigators_poses(
+    tmp_path: Path,
+) -> None:
+    from tests.envs.alfred.conftest import write_toy_root
+
+    root = write_toy_root(tmp_path / "alfred")
+    result = subprocess.run(
+        [sys.executable, str(REPO / "benchmarks" / "interaction_distance.py"), "--split", "train",
+         "--alfred-root", str(root)],
+        check=True, capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    summary = json.loads(result.stdout)
+    assert summary["split"] == "train"
+    measured = [g for g in ("movable", "static") if summary[g]["pairs"]]
+    assert measured  # the toy plans go to an apple, a microwave, a counter
+    for group in measured:
+        for pose in ("expert", "scene"):
+            stats = summary[group][pose]
+            assert 0 < stats["median"] <= stats["p90"] <= 2.0
