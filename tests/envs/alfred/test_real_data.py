@@ -49,6 +49,7 @@ def test_full_split_replay_reaches_995_percent(alfred_root: Path, split: str) ->
 @pytest.mark.parametrize(("split", "navigator", "least"), [
     ("valid_unseen", "expert", 1.0), ("valid_seen", "expert", 1.0), ("train", "expert", 0.995),
     ("valid_unseen", "pose", 0.995), ("valid_seen", "pose", 0.995), ("train", "pose", 0.99),
+    ("valid_unseen", "scene", 0.90), ("valid_seen", "scene", 0.90), ("train", "scene", 0.90),
 ])  # fmt: skip
 def test_full_split_ceilings(alfred_root: Path, split: str, navigator: str, least: float) -> None:
     from slhsp.evaluation.ceiling import ceiling
