@@ -26,7 +26,7 @@ import numpy as np
 from slhsp.data.episode import Episode
 from slhsp.envs.alfred.env import AlfredEnv
 from slhsp.envs.alfred.episodes import build_episodes
-from slhsp.envs.alfred.geometry import GRID, relative_from
+from slhsp.envs.alfred.geometry import relative
 from slhsp.envs.alfred.objects import IS_MOVABLE
 from slhsp.envs.alfred.state import State
 from slhsp.envs.alfred.subgoals import instances
@@ -36,9 +36,9 @@ INTERACTIONS = ("PickupObject", "PutObject", "SliceObject", "ToggleObject", "Hea
 
 
 def distance_to(state: State, index: int) -> float:
-    """Metres from the agent's cell to object ``index``."""
-    cell = state.scene.cells[state.cell].astype(np.float64)[None] * GRID
-    return float(relative_from(cell, state.rotation, state.camera_y, state.positions[index])[0][0])
+    """Metres from the agent to object ``index``."""
+    x, z = state.agent_xz
+    return float(relative(x, z, state.rotation, state.camera_y, state.positions[[index]])[0][0])
 
 
 def _acted_on(env: AlfredEnv, episode: Episode, j: int) -> np.ndarray:

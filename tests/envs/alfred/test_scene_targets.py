@@ -7,7 +7,7 @@ import pytest
 
 from slhsp.envs.alfred.actions import PICKUP, PUT, SLICE
 from slhsp.envs.alfred.env import AlfredEnv
-from slhsp.envs.alfred.geometry import GRID, relative_from
+from slhsp.envs.alfred.geometry import relative
 from slhsp.envs.alfred.mentions import CLEAN, PICK, SWITCH, acted_on, mentioned_classes
 from slhsp.envs.alfred.mentions import PUT as PUT_KIND
 from slhsp.envs.alfred.mentions import SLICE as SLICE_KIND
@@ -127,10 +127,8 @@ def test_a_path_to_an_instance_prefers_to_stand_as_close_as_the_expert(env: Alfr
     assert found is not None and found[1] == apple
     for action in found[0]:
         assert env.step(action).success
-    cell = state.scene.cells[state.cell].astype(float)[None] * GRID
-    distance = float(
-        relative_from(cell, state.rotation, state.camera_y, state.positions[apple])[0][0]
-    )
+    x, z = state.agent_xz
+    distance = float(relative(x, z, state.rotation, state.camera_y, state.positions[[apple]])[0][0])
     assert distance <= 0.75 < MOVABLE_REACH
     assert len(found[0]) >= len(nearest)  # never shorter than the path to the nearest pose in reach
     assert instance_poses(state, apple)[state.cell, state.rotation].any()  # still in reach

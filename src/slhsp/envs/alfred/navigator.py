@@ -10,9 +10,10 @@ actions. Goals:
 - instances (``path_to_instances``): poses from which one of the given objects is in reach
   (with one of its companions, where some pose has both); it also says which one, so that the
   interaction that follows can act on it (the ``scene`` navigator). Among those it prefers the
-  poses about as close as ALFRED's expert stands (``CLOSE_REACH``: within 1 m of a movable,
-  1.25 m of a receptacle's centre; the expert acts from 0.75-0.8 m on average, where the edge
-  of reach is 1.5 and 2 m), and falls back to the others when no such pose can be reached.
+  poses about as close as ALFRED's expert stands (``PREFERRED_REACH``: within 0.75 m of the
+  object, then 1 m, then 1.25 m of a movable / 1.5 m of a static one's centre, by geometry
+  alone; the expert acts from a median 0.73 m, the edge of reach is 1.5 and 2 m), and falls
+  back to any pose in reach when none of those can be reached.
 
 An object inside a closed container needs its outermost closed container in reach, and itself
 in reach once that is opened (when some pose has both).
