@@ -46,6 +46,13 @@ class DataConfig(_Section):
         10.0, ge=0, le=100, description="% of train trajectories that keep their instructions"
     )
     split_seed: int | None = Field(None, description="seed of the sparse split (None: run seed)")
+    # not in the paper ("" = the paper): the train trajectories again with the scene navigator's
+    # paths in place of the expert's navigation (`slhsp data alfred --renavigate`); SLHSP's
+    # segmentation, skill VAE and skill prior also learn from them, each annotated exactly when
+    # its expert trajectory is (no annotation is added)
+    renavigated: str = Field(
+        "", description="store of the train trajectories renavigated (low level only)"
+    )
     # not in the paper (which templates navigation only, section 4.1): every annotated step's plan
     # text is a template read from the expert's actions in it (EnvSpec.step_templates)
     step_texts: Literal["annotations", "templates"] = Field(
@@ -110,6 +117,9 @@ class SeparatorConfig(StageConfig):
     holdout_percent: float = Field(10.0, ge=0, lt=100, description="% of seg held out for it")
     # annotations of one trajectory share its steps and labels; only the goal text differs
     one_per_trajectory: bool = Field(False, description="one episode per trajectory")
+    # not in the paper (False = the paper): a second head reads step t+1 to say whether step t
+    # ended a subtask, and segments D offline; online the causal end head still decides
+    hindsight: bool = Field(False, description="segment D with a head that reads the next step")
 
 
 class SkillsConfig(StageConfig):

@@ -25,6 +25,9 @@ INSTRUCTION_SOURCES = ("plan", "human", "describer")
 ANNOTATION_READS = ("data.ann_percent", "data.step_texts")
 """The settings a stage trained on the annotations reads: which episodes keep them, and in
 which words their steps are planned."""
+RENAVIGATED_READS = "data.renavigated"
+"""The setting a stage that learns from the renavigated trajectories reads (the low level's
+stages from the segmentation on)."""
 
 Log = Callable[[str], None]
 

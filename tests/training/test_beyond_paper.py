@@ -87,3 +87,107 @@ def test_delexicalised_describer_needs_an_environment_with_a_lexicon(
 ) -> None:
     with pytest.raises(RunError, match="no lexicon"):
         retrained(synthetic_run, tmp_path / "run", "describer", "describer.delexicalize=true")
+
+
+def test_hindsight_separator_segments_d_and_leaves_the_online_head(tmp_path: Path) -> None:
+    config = load_config("tiny", [*SYNTHETIC_OVERRIDES, "separator.hindsight=true"])
+    out = tmp_path / "run"
+    run_stages(
+        config, out, ("separator", "segment"), train=TRAIN, valid=VALID,
+        spaces=Spaces(SPEC, SPACE),
+    )  # fmt: skip
+    boundary = json.loads((out / "boundary.json").read_text())
+    assert 0 < boundary["segment_threshold"] < 1 and boundary["segment_f1"] > 0.5
+    models = load_models(out, "cpu", ("separator",))
+    assert models.separator is not None and models.separator.hindsight is not None
+    # the online agent's separator is the causal end head: a step's end logit does not move
+    # when a later step changes, while its hindsight logit, read one step later, does
+    episode = TRAIN[0]
+    obs = torch.as_tensor(episode.observations[None]).long()
+    actions = torch.as_tensor(episode.actions[None])
+    arguments = torch.as_tensor(episode.action_args[None])
+    valid = torch.ones_like(actions, dtype=torch.bool)
+    goal = torch.as_tensor([models.tokenizer.encode(episode.goal)])
+    goal_mask = torch.ones_like(goal, dtype=torch.bool)
+    changed = actions.clone()
+    changed[0, 3] = (changed[0, 3] + 1) % SPACE.num_actions
+    with torch.no_grad():
+        before = models.separator.features(obs, actions, arguments, valid, goal, goal_mask)
+        after = models.separator.features(obs, changed, arguments, valid, goal, goal_mask)
+        head = models.separator.head
+        assert torch.allclose(head(before)[0, :3], head(after)[0, :3])
+        late_before = models.separator.hindsight_logits(before)
+        late_after = models.separator.hindsight_logits(after)
+    assert not torch.allclose(late_before[0, 2], late_after[0, 2])
+    segments = json.loads((out / "segments.json").read_text())["ends"]
+    assert len(segments) == len({e.trajectory_id for e in TRAIN})
+
+
+def _renavigated_copies(episodes: list, keep: int) -> list:
+    """Stand-ins for renavigated trajectories: the first ``keep`` steps of each subtask."""
+    from dataclasses import replace
+
+    from slhsp.data.episode import Subtask
+
+    copies = []
+    for episode in episodes:
+        rows: list[int] = []
+        subtasks = []
+        for s in episode.subtasks:
+            steps = list(range(s.start, s.end + 1))[-keep:]
+            subtasks.append(
+                Subtask(len(rows), len(rows) + len(steps) - 1, s.kind, s.instruction, s.template)
+            )
+            rows += steps
+        copies.append(
+            replace(
+                episode,
+                episode_id=episode.episode_id + "+scene",
+                trajectory_id=episode.trajectory_id + "+scene",
+                observations=episode.observations[rows],
+                actions=episode.actions[rows],
+                action_args=episode.action_args[rows],
+                subtasks=tuple(subtasks),
+                info={**episode.info, "source_trajectory": episode.trajectory_id},
+            )
+        )
+    return copies
+
+
+def test_renavigated_trajectories_feed_segmentation_skills_and_prior(
+    synthetic_run: Path, tmp_path: Path
+) -> None:
+    from slhsp.data.store import save_episodes
+
+    store = save_episodes(tmp_path / "renav.npz", _renavigated_copies(TRAIN, keep=2))
+    out = tmp_path / "run"
+    config = load_config("tiny", [*SYNTHETIC_OVERRIDES, f"data.renavigated={store}"])
+    reused = reuse_stages(synthetic_run, out, config, SLHSP)
+    assert set(reused) == {"separator", "describer"}  # the renavigated data reach no other
+    run_stages(config, out, train=TRAIN, valid=VALID, spaces=Spaces(SPEC, SPACE))
+    metrics = json.loads((out / "metrics.json").read_text())
+    plain = json.loads((synthetic_run / "metrics.json").read_text())
+    trajectories = len({e.trajectory_id for e in TRAIN})
+    assert metrics["segment"]["episodes"] == 2 * trajectories
+    assert metrics["segment"]["renavigated"]["boundaries"] > 0
+    assert metrics["skills"]["train_trajectories"] == 2 * plain["skills"]["train_trajectories"]
+    subtasks = sum(len(e.subtasks) for e in TRAIN)
+    assert metrics["prior"]["train_skills"] == plain["prior"]["train_skills"] + subtasks
+    segments = json.loads((out / "segments.json").read_text())["ends"]
+    assert sum(key.endswith("+scene") for key in segments) == trajectories
+
+
+def test_renavigated_store_of_other_trajectories_is_refused(tmp_path: Path) -> None:
+    from dataclasses import replace
+
+    from slhsp.data.store import save_episodes
+
+    foreign = [
+        replace(e, info={**e.info, "source_trajectory": "elsewhere/" + e.trajectory_id})
+        for e in _renavigated_copies(TRAIN[:2], keep=2)
+    ]
+    store = save_episodes(tmp_path / "renav.npz", foreign)
+    config = load_config("tiny", [*SYNTHETIC_OVERRIDES, f"data.renavigated={store}"])
+    with pytest.raises(RunError, match=r"renavigate no trajectory of data\.train"):
+        run_stages(config, tmp_path / "run", ("separator",), train=TRAIN, valid=VALID,
+                   spaces=Spaces(SPEC, SPACE))  # fmt: skip

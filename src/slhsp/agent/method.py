@@ -8,7 +8,13 @@ from typing import Any
 
 from slhsp.agent.instructions import SKILL_SOURCES
 from slhsp.config import Config
-from slhsp.methods import ANNOTATION_READS, INSTRUCTION_SOURCES, Log, Method
+from slhsp.methods import (
+    ANNOTATION_READS,
+    INSTRUCTION_SOURCES,
+    RENAVIGATED_READS,
+    Log,
+    Method,
+)
 
 STAGES = ("separator", "segment", "skills", "prior", "describer")
 LOW_LEVEL = ("separator", "segment", "skills", "prior")
@@ -58,9 +64,9 @@ SLHSP = Method(
     stage_files={"separator": ("boundary.json",), "describer": ("describer_spec",)},
     reads={
         "separator": LOW_LEVEL_READS[:2],
-        "segment": LOW_LEVEL_READS[:2],
-        "skills": LOW_LEVEL_READS[:3],
-        "prior": (*LOW_LEVEL_READS, *ANNOTATION_READS),
+        "segment": (*LOW_LEVEL_READS[:2], RENAVIGATED_READS),
+        "skills": (*LOW_LEVEL_READS[:3], RENAVIGATED_READS),
+        "prior": (*LOW_LEVEL_READS, RENAVIGATED_READS, *ANNOTATION_READS),
         "describer": ("describer", *ANNOTATION_READS),
     },
 )

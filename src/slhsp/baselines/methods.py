@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from slhsp.config import Config
-from slhsp.methods import ANNOTATION_READS, Log, Method
+from slhsp.methods import ANNOTATION_READS, RENAVIGATED_READS, Log, Method
 
 POLICY, LABELER, LABELS = "policy", "labeler", "labels"
 STAGES: dict[str, tuple[str, ...]] = {
@@ -73,18 +73,20 @@ def _record(
 def _stage_reads(stages: tuple[str, ...]) -> dict[str, tuple[str, ...]]:
     """What each stage reads: SLHSP's separator, segmentation and (without pseudo labels)
     describer are trained by the same code on the same inputs; every other stage reads the
-    method, the ann fraction, the model section and the sections of itself and every stage
-    before it."""
+    method, the ann fraction, the model section, the renavigated trajectories and the sections
+    of itself and every stage before it."""
     sections = ("separator", LABELER, POLICY, "describer")
     reads: dict[str, tuple[str, ...]] = {}
     for i, stage in enumerate(stages):
-        if stage in ("separator", "segment"):
+        if stage == "separator":
             reads[stage] = ("model", "separator")
+        elif stage == "segment":
+            reads[stage] = ("model", "separator", RENAVIGATED_READS)
         elif stage == "describer" and LABELER not in stages:
             reads[stage] = ("describer", *ANNOTATION_READS)
         else:
             own = (s for s in stages[: i + 1] if s in sections)
-            reads[stage] = ("method", *ANNOTATION_READS, "model", *own)
+            reads[stage] = ("method", *ANNOTATION_READS, "model", RENAVIGATED_READS, *own)
     return reads
 
 

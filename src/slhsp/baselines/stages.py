@@ -77,6 +77,7 @@ from slhsp.training.stages import (
     finished,
     prepare_run,
     record_stage,
+    renavigated_annotated,
     seed_initialisation,
     segment_stage,
     separator_stage,
@@ -90,7 +91,6 @@ EVAL_BATCH = 32
 LABEL_BATCH = 64
 
 Log = Callable[[str], None]
-
 
 
 def train_baseline(
@@ -182,10 +182,12 @@ def policy_examples(run: Run) -> list[PolicyExample]:
     cfg = run.config
     one = cfg.policy.one_per_trajectory
     if cfg.method == "seq2seq":
-        return goal_examples(run.train, run.text_ids, one, stop_action(run.spaces.action))
+        everything = [*run.train, *run.renavigated]
+        return goal_examples(everything, run.text_ids, one, stop_action(run.spaces.action))
     episodes = run.split.annotated(run.train)
     if not episodes:
         raise RunError("the ann subset is empty: raise data.ann_percent")
+    episodes += renavigated_annotated(run)
     if cfg.method == "pseudo_label":
         episodes = [*episodes, *pseudo_episodes(run)]
     return instruction_examples(episodes, run.text_ids, one)

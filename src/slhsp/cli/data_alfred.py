@@ -42,13 +42,22 @@ def alfred(
         help="ALFRED's ResNet-18 features root (its json_feat_2.1.0/ or full_2.1.0/ download: "
         "<split>/<task>/<trial>/feat_conv.pt): store those as observations (env alfred-features)",
     ),
+    renavigate: bool = typer.Option(
+        False,
+        "--renavigate",
+        help="store the experts with the scene navigator's paths in place of their Go tos "
+        "(trials whose replay then fails are left out and counted); train with "
+        "data.renavigated=STORE",
+    ),
 ) -> None:
     """Build the episodes of an ALFRED split (expert replayed in the symbolic simulator).
 
     With --features the observations are ALFRED's ResNet-18 maps of the frame before each low
     action (float16 [T, 512, 7, 7], a memory-mapped store; see docs/alfred-features.md)
     instead of the symbolic view; a trial whose frames do not match its actions is an error
-    (--skip-bad: skipped and listed).
+    (--skip-bad: skipped and listed). With --renavigate each GotoLocation of the expert is
+    replaced by the scene navigator's path to where the next subgoal's objects are in reach
+    (the low level then learns to act from the poses the navigator leaves it at).
     """
     import time
 
@@ -59,6 +68,8 @@ def alfred(
 
     with user_errors(ValueError, OSError, TrialError):
         writable_output(out)
+        if features is not None and renavigate:
+            raise ValueError("--renavigate has no frames to store: leave out --features")
         if features is not None:
             build = build_feature_store(
                 split, out, features, alfred_root, workers=resolve_workers(workers), limit=limit,
@@ -70,7 +81,7 @@ def alfred(
         else:
             report = build_episodes(
                 split, alfred_root, workers=resolve_workers(workers), limit=limit,
-                skip_bad=skip_bad, progress=not as_json,
+                skip_bad=skip_bad, progress=not as_json, renavigate=renavigate,
             )  # fmt: skip
             if not report.episodes:
                 raise ValueError(f"no episodes built for split {split} (all trials skipped?)")

@@ -6,6 +6,12 @@ stored trajectory in one pass and runs online one step at a time with cached key
 A linear head gives one end-of-subtask logit per step. End points are rare (about one step in
 eight), so the binary cross-entropy is weighted by the inverse class frequency of the training
 labels (``class_weights``, stored with the weights).
+
+With ``hindsight`` (not in the paper) a second head reads step t+1 and says whether step t
+ended a subtask: it has seen where the action of step t led and what came next, which the
+causal end head cannot (a Go to ends when the object is in reach, which shows only in the
+view after its last step). Only the offline segmentation of D uses it; online the agent
+decides right after each action, with the end head.
 """
 
 from __future__ import annotations
@@ -29,13 +35,35 @@ class Separator(nn.Module):
     """End-of-subtask logits from the goal, observations and actions (causal over steps)."""
 
     def __init__(
-        self, spec: ObservationSpec, space: ActionSpace, vocab_size: int, config: ModelConfig
+        self,
+        spec: ObservationSpec,
+        space: ActionSpace,
+        vocab_size: int,
+        config: ModelConfig,
+        hindsight: bool = False,
     ) -> None:
         super().__init__()
         self.steps = StepEmbedding(spec, space, config.d_model)
         self.encoder = MultimodalEncoder(vocab_size, config, use_language=True)
         self.head = nn.Linear(config.d_model, 1)
+        self.hindsight = nn.Linear(config.d_model, 1) if hindsight else None
         self.register_buffer("class_weights", torch.ones(2))  # [weight of y=0, weight of y=1]
+
+    def features(
+        self,
+        observations: Tensor,
+        actions: Tensor,
+        arguments: Tensor,
+        step_valid: Tensor,
+        goal: Tensor,
+        goal_mask: Tensor,
+    ) -> Tensor:
+        """The encoder's state [B, T, D] of every step (step t has seen steps <= t)."""
+        # observations: [B, T, *obs]; actions, arguments, step_valid: [B, T]; goal: [B, L]
+        steps = self.steps(observations, actions, arguments)  # [B, T, D]
+        positions = torch.arange(steps.shape[1], device=steps.device).expand(steps.shape[:2])
+        mask = causal_mask(steps.shape[1], steps.device) & step_valid[:, None, :]  # [B, T, T]
+        return self.encoder(steps, positions, mask, goal, goal_mask)
 
     def forward(
         self,
@@ -46,14 +74,17 @@ class Separator(nn.Module):
         goal: Tensor,
         goal_mask: Tensor,
     ) -> Tensor:
-        """End-of-subtask logits of every step."""
-        # observations: [B, T, *obs]; actions, arguments, step_valid: [B, T]; goal: [B, L]
-        # -> logits: [B, T]
-        steps = self.steps(observations, actions, arguments)  # [B, T, D]
-        positions = torch.arange(steps.shape[1], device=steps.device).expand(steps.shape[:2])
-        mask = causal_mask(steps.shape[1], steps.device) & step_valid[:, None, :]  # [B, T, T]
-        features = self.encoder(steps, positions, mask, goal, goal_mask)
+        """End-of-subtask logits of every step [B, T]."""
+        features = self.features(observations, actions, arguments, step_valid, goal, goal_mask)
         return self.head(features).squeeze(-1)
+
+    def hindsight_logits(self, features: Tensor) -> Tensor:
+        """[B, T] logits that step t ended a subtask, read at step t+1 (the last step: from
+        its own state, where the trajectory ends anyway)."""
+        if self.hindsight is None:
+            raise ValueError("this separator has no hindsight head (separator.hindsight=false)")
+        logits = self.hindsight(features).squeeze(-1)
+        return torch.cat([logits[:, 1:], logits[:, -1:]], dim=1)
 
     def loss(self, logits: Tensor, labels: Tensor, step_valid: Tensor) -> LossOutput:
         """Class-weighted binary cross-entropy summed over real steps (unit: a step)."""
@@ -72,6 +103,22 @@ class Separator(nn.Module):
                 "precision": ((predicted & positive).sum(), (predicted & step_valid).sum()),
             },
         )
+
+    def training_loss(self, batch: dict[str, Tensor]) -> LossOutput:
+        """The end head's loss, plus the hindsight head's (same weighting) where it has one."""
+        features = self.features(
+            batch["observations"], batch["actions"], batch["arguments"], batch["step_valid"],
+            batch["goal"], batch["goal_mask"],
+        )  # fmt: skip
+        labels, valid = batch["labels"], batch["step_valid"]
+        out = self.loss(self.head(features).squeeze(-1), labels, valid)
+        if self.hindsight is None:
+            return out
+        # step t's hindsight is read at step t+1: only where that step is real
+        read = valid & torch.cat([valid[:, 1:], torch.zeros_like(valid[:, :1])], dim=1)
+        late = self.loss(self.hindsight_logits(features), labels, read)
+        metrics = {**out.metrics, **{f"hindsight_{k}": v for k, v in late.metrics.items()}}
+        return LossOutput(out.total + late.total, out.count, metrics)
 
     def start(self, goal: Tensor, goal_mask: Tensor) -> list[KVCache]:
         """Caches for online use, holding the encoded goal [B, L]."""

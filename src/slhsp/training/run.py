@@ -223,14 +223,22 @@ def stage_finished(run_dir: Path, stage: str, output_file: str | None = None) ->
         return False
 
 
-def boundary_threshold(run_dir: Path) -> float:
-    """The separator's boundary threshold chosen in the separator stage."""
-    return float(read_json(Path(run_dir) / BOUNDARY)["threshold"])
+def boundary_threshold(run_dir: Path, offline: bool = False) -> float:
+    """The separator's boundary threshold chosen in the separator stage (``offline``: the one
+    that segments D, its hindsight head's where it has one)."""
+    record = read_json(Path(run_dir) / BOUNDARY)
+    return float(
+        record["segment_threshold"]
+        if offline and "segment_threshold" in record
+        else record["threshold"]
+    )
 
 
 def build_separator(config: Config, spaces: Spaces, vocab_size: int) -> Separator:
     """An untrained separator."""
-    return Separator(spaces.observation, spaces.action, vocab_size, config.model)
+    return Separator(
+        spaces.observation, spaces.action, vocab_size, config.model, config.separator.hindsight
+    )
 
 
 def build_skills(config: Config, spaces: Spaces, vocab_size: int) -> SkillModel:

@@ -30,16 +30,24 @@ def end_probabilities(
     batch_size: int,
     device: torch.device | str,
     progress: str | None = None,
+    hindsight: bool = False,
 ) -> list[np.ndarray]:
-    """The separator's end probability [T] of every step of every example."""
+    """The separator's end probability [T] of every step of every example (``hindsight``:
+    its hindsight head's, read one step later)."""
     separator.eval()
 
     def run(batch: dict[str, torch.Tensor]) -> list[np.ndarray]:
-        logits = separator(
+        features = separator.features(
             batch["observations"], batch["actions"], batch["arguments"], batch["step_valid"],
             batch["goal"], batch["goal_mask"],
         )  # fmt: skip
         lengths = batch["step_valid"].sum(1).tolist()
+        # hindsight: a row's last step reads padding, but the last step is an end anyway
+        logits = (
+            separator.hindsight_logits(features)
+            if hindsight
+            else separator.head(features).squeeze(-1)
+        )
         probabilities = torch.sigmoid(logits).cpu().numpy()
         return [probabilities[i, :n] for i, n in enumerate(lengths)]
 
@@ -54,9 +62,10 @@ def predict_ends(
     batch_size: int,
     device: torch.device | str,
     progress: str | None = None,
+    hindsight: bool = False,
 ) -> list[tuple[int, ...]]:
-    """Predicted subtask ends of every example."""
-    probabilities = end_probabilities(separator, examples, batch_size, device, progress)
+    """Predicted subtask ends of every example (``hindsight``: by the hindsight head)."""
+    probabilities = end_probabilities(separator, examples, batch_size, device, progress, hindsight)
     return [ends_from_probabilities(p, threshold) for p in probabilities]
 
 

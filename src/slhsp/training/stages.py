@@ -147,6 +147,8 @@ class Run:
     ctx: distributed.Distributed
     valid_sources: dict[str, str | list[Episode]]
     log: Log = log_info
+    renavigated: list[Episode] = field(default_factory=list)
+    """``data.renavigated``: train trajectories with the navigator's paths (low level only)."""
     _valid: dict[str, list[Episode]] | None = None
     _text_ids: dict[str, tuple[int, ...]] = field(default_factory=dict)
 
@@ -246,9 +248,35 @@ def prepare_run(
     distributed.barrier(ctx)
     tokenizer = load_tokenizer(folder / TOKENIZER)
     sources = valid if valid is not None else dict(config.data.valid)
-    run = Run(config, folder, spaces, train, split, tokenizer, ctx, sources, log)
+    renavigated = _renavigated(config, train, spaces)
+    run = Run(config, folder, spaces, train, split, tokenizer, ctx, sources, log, renavigated)
     run.valid()  # a missing, corrupt or foreign valid store fails now, before any training
     return run
+
+
+def _renavigated(config: Config, train: Sequence[Episode], spaces: Spaces) -> list[Episode]:
+    """The episodes of ``data.renavigated`` (none when unset), each of a train trajectory."""
+    path = config.data.renavigated
+    if not path:
+        return []
+    episodes = load_episodes(path)
+    check_env(episodes, train[0].env, "data.renavigated")  # the train episodes' own
+    episodes = with_step_texts(list(episodes), config.data)
+    check_observations(episodes, spaces.observation, "data.renavigated")
+    known = {e.trajectory_id for e in train}
+    foreign = [e.episode_id for e in episodes if e.info.get("source_trajectory") not in known]
+    if foreign:
+        raise RunError(
+            f"data.renavigated={path}: {len(foreign)} episodes renavigate no trajectory of "
+            f"data.train (first: {foreign[0]!r}); build it from the same split with "
+            "`slhsp data alfred --split SPLIT --renavigate`"
+        )
+    return episodes
+
+
+def renavigated_annotated(run: Run) -> list[Episode]:
+    """The renavigated episodes whose expert trajectory is in the ann subset."""
+    return [e for e in run.renavigated if e.info["source_trajectory"] in run.split.ann]
 
 
 def with_absolute_paths(config: Config) -> Config:
@@ -256,6 +284,7 @@ def with_absolute_paths(config: Config) -> Config:
     data = config.data
     absolute = {
         "train": str(Path(data.train).resolve()) if data.train else data.train,
+        "renavigated": str(Path(data.renavigated).resolve()) if data.renavigated else "",
         "valid": {name: str(Path(path).resolve()) for name, path in data.valid.items()},
     }
     return config.model_copy(update={"data": data.model_copy(update=absolute)})
@@ -516,20 +545,36 @@ def choose_threshold(run: Run, separator: Separator, held_out: list[Episode]) ->
     if fixed is not None or not held_out:
         return {"threshold": fixed if fixed is not None else 0.5, "source": "config"}
     examples = [SeparatorExample(**steps_of(e), goal=run.text_ids(e.goal)) for e in held_out]
-    probabilities = end_probabilities(separator, examples, EVAL_BATCH, run.device)
     truth = [ends_of(e) for e in held_out]
+    choice = _best_threshold(separator, examples, truth, run.device, hindsight=False)
+    record: dict[str, Any] = {
+        "threshold": choice["threshold"],
+        "source": "held-out seg trajectories",
+        "episodes": len(held_out),
+        "f1": choice["f1"],
+        "f1_at_0.5": choice["f1_at_0.5"],
+    }
+    if separator.hindsight is not None:
+        late = _best_threshold(separator, examples, truth, run.device, hindsight=True)
+        record.update(segment_threshold=late["threshold"], segment_f1=late["f1"])
+    return record
+
+
+def _best_threshold(
+    separator: Separator,
+    examples: list[SeparatorExample],
+    truth: list[tuple[int, ...]],
+    device: torch.device,
+    hindsight: bool,
+) -> dict[str, float]:
+    """The grid threshold with the best boundary F1 (ties: nearest 0.5), its F1 and 0.5's."""
+    probabilities = end_probabilities(separator, examples, EVAL_BATCH, device, hindsight=hindsight)
     scores = {
         float(t): boundary_scores([ends_from_probabilities(p, t) for p in probabilities], truth)
         for t in THRESHOLD_GRID
     }
     best = max(scores, key=lambda t: (scores[t]["f1"], -abs(t - 0.5)))
-    return {
-        "threshold": best,
-        "source": "held-out seg trajectories",
-        "episodes": len(held_out),
-        "f1": scores[best]["f1"],
-        "f1_at_0.5": scores[0.5]["f1"],
-    }
+    return {"threshold": best, "f1": scores[best]["f1"], "f1_at_0.5": scores[0.5]["f1"]}
 
 
 def separator_job(run: Run, episodes: Sequence[Episode] | None = None) -> StageJob:
@@ -550,19 +595,16 @@ def separator_job(run: Run, episodes: Sequence[Episode] | None = None) -> StageJ
 
 
 def _separator_loss(model: Separator, batch: dict[str, torch.Tensor]) -> Any:
-    logits = model(
-        batch["observations"], batch["actions"], batch["arguments"], batch["step_valid"],
-        batch["goal"], batch["goal_mask"],
-    )  # fmt: skip
-    return model.loss(logits, batch["labels"], batch["step_valid"])
+    return model.training_loss(batch)
 
 
 # ---- 2. segment ------------------------------------------------------------------------------
 
 
 def unannotated_set(run: Run) -> list[Episode]:
-    """D: every train episode with goal and steps only (one per trajectory by default)."""
-    episodes = run.split.unannotated(run.train)
+    """D: every train episode (and renavigated one) with goal and steps only (one per
+    trajectory by default)."""
+    episodes = run.split.unannotated([*run.train, *run.renavigated])
     return one_per_trajectory(episodes) if run.config.skills.one_per_trajectory else episodes
 
 
@@ -579,8 +621,11 @@ def segment_stage(run: Run) -> None:
         episodes = unannotated_set(run)
         examples = [SeparatorExample(**steps_of(e), goal=run.text_ids(e.goal)) for e in episodes]
         progress = "segment" if cfg.trainer.progress else None
-        threshold = boundary_threshold(run.folder)
-        ends = predict_ends(separator, examples, threshold, EVAL_BATCH, run.device, progress)
+        threshold = boundary_threshold(run.folder, offline=True)
+        hindsight = separator.hindsight is not None
+        ends = predict_ends(
+            separator, examples, threshold, EVAL_BATCH, run.device, progress, hindsight
+        )
         write_json(
             run.folder / SEGMENTS,
             {
@@ -588,7 +633,7 @@ def segment_stage(run: Run) -> None:
                 "ends": {e.episode_id: list(p) for e, p in zip(episodes, ends, strict=True)},
             },
         )
-        truth = {e.episode_id: ends_of(e) for e in run.train}
+        truth = {e.episode_id: ends_of(e) for e in [*run.train, *run.renavigated]}
         seg = run.split.seg
         unseen = [i for i, e in enumerate(episodes) if e.trajectory_id not in seg]
         metrics: dict[str, Any] = {
@@ -603,6 +648,11 @@ def segment_stage(run: Run) -> None:
                 [ends[i] for i in unseen], [truth[episodes[i].episode_id] for i in unseen], 1
             ),
         }
+        renavigated = [i for i, e in enumerate(episodes) if e.info.get("source_trajectory")]
+        if renavigated:
+            metrics["renavigated"] = boundary_scores(
+                [ends[i] for i in renavigated], [truth[episodes[i].episode_id] for i in renavigated]
+            )
     else:
         metrics = {}
     record_stage(run, "segment", started, metrics)
@@ -735,6 +785,7 @@ def prior_job(run: Run, skills: Any) -> StageJob:
     annotated = run.split.annotated(run.train)
     if not annotated:
         raise RunError("the ann subset is empty: raise data.ann_percent")
+    annotated += renavigated_annotated(run)
     targets = skill_targets(run, skills, annotated)
     reads = cfg.prior.observation
     examples = [

@@ -38,11 +38,14 @@ from slhsp.data.episode import Episode, Subtask
 from slhsp.envs.alfred.batch import Skipped, map_trials, split_refs
 from slhsp.envs.alfred.objects import human_name
 from slhsp.envs.alfred.paths import resolve_root
+from slhsp.envs.alfred.renavigate import renavigate_trial
 from slhsp.envs.alfred.replay import expert_actions, replay_trial
 from slhsp.envs.alfred.scene import Scene
 from slhsp.envs.alfred.trial import Annotation, Trial
 
 ENV_NAME = "alfred"
+RENAVIGATED = "+scene"
+"""The suffix of a renavigated trajectory's id (``split/task/trial+scene``)."""
 
 
 def goto_template(target: str) -> str:
@@ -50,10 +53,14 @@ def goto_template(target: str) -> str:
     return f"Go to the {human_name(target)}"
 
 
-def align_subtasks(trial: Trial, annotation: Annotation) -> tuple[tuple[Subtask, ...], str]:
+def align_subtasks(
+    trial: Trial, annotation: Annotation, spans: list[tuple[int, int]] | None = None
+) -> tuple[tuple[Subtask, ...], str]:
     """The subtasks of ``trial`` carrying ``annotation``'s instructions, and how they aligned:
-    'exact', 'merged' (identical consecutive subgoals joined) or 'unaligned' (no instructions)."""
-    spans = trial.subgoal_spans()
+    'exact', 'merged' (identical consecutive subgoals joined) or 'unaligned' (no instructions).
+    ``spans``: each subgoal's (first, last) step, where they are not the expert's own (a
+    subgoal without steps, (-1, -1), gives no subtask)."""
+    spans = spans if spans is not None else trial.subgoal_spans()
     groups = [[j] for j in range(len(trial.subgoals))]
     descs = [d.strip() for d in annotation.high_descs]
     status = "exact"
@@ -81,27 +88,69 @@ def align_subtasks(trial: Trial, annotation: Annotation) -> tuple[tuple[Subtask,
         template = None
         if first.kind == "GotoLocation" and status != "unaligned":
             template = goto_template(first.target)
-        subtasks.append(Subtask(start, end, first.kind, instruction, template))
+        if start >= 0:  # a renavigated Go to already in reach has no steps: no subtask
+            subtasks.append(Subtask(start, end, first.kind, instruction, template))
     return tuple(subtasks), status
 
 
 def trial_episodes(
-    scene: Scene, trial: Trial, record: bool = True, env: str = ENV_NAME
+    scene: Scene, trial: Trial, record: bool = True, env: str = ENV_NAME, renavigate: bool = False
 ) -> tuple[list[Episode], dict[str, int]]:
     """The episodes of one trial (its expert replayed once) and alignment counts.
 
     Without ``record`` the replay keeps no view: the episodes' observations are an empty
     [T, 0] placeholder, for a caller that puts other observations in (ALFRED's ResNet
     features, :mod:`slhsp.envs.alfred.features`); ``env`` names the episodes' environment.
+    With ``renavigate`` the episodes are the trial's expert with the ``scene`` navigator's
+    paths in place of its GotoLocations (:mod:`slhsp.envs.alfred.renavigate`; trajectory id
+    ``split/task/trial+scene``, ``info['source_trajectory']`` the expert's); none, and a
+    ``renavigation_failed`` count, where that replay fails.
     """
+    if renavigate:
+        return _renavigated_episodes(scene, trial, env)
     replay = replay_trial(scene, trial, record=record)
-    assert trial.pddl is not None
     actions, arguments = expert_actions(trial)
     observations = (
         replay.observations
         if replay.observations is not None
         else np.zeros((len(actions), 0), dtype=np.uint8)
     )
+    info = {"replay_goal": replay.goal, "replay_failures": len(replay.failed_steps)}
+    return _episodes(trial, env, trial.ref.key, observations, actions, arguments, info)
+
+
+def _renavigated_episodes(
+    scene: Scene, trial: Trial, env: str
+) -> tuple[list[Episode], dict[str, int]]:
+    renavigated = renavigate_trial(scene, trial)
+    if renavigated.failure:
+        return [], {"renavigation_failed": 1}
+    info = {
+        "replay_goal": True,
+        "replay_failures": 0,
+        "source_trajectory": trial.ref.key,
+        "expert_steps": len(trial.low_actions),
+    }
+    return _episodes(
+        trial, env, f"{trial.ref.key}{RENAVIGATED}", np.stack(renavigated.observations),
+        np.asarray(renavigated.actions, dtype=np.int64),
+        np.asarray(renavigated.arguments, dtype=np.int64), info,
+        renavigated.spans(len(trial.subgoals)),
+    )  # fmt: skip
+
+
+def _episodes(
+    trial: Trial,
+    env: str,
+    trajectory_id: str,
+    observations: np.ndarray,
+    actions: np.ndarray,
+    arguments: np.ndarray,
+    extra_info: dict[str, object],
+    spans: list[tuple[int, int]] | None = None,
+) -> tuple[list[Episode], dict[str, int]]:
+    """One episode per annotation of ``trial`` over these steps, and alignment counts."""
+    assert trial.pddl is not None
     ref = trial.ref
     base_info = {
         "split": ref.split,
@@ -116,19 +165,18 @@ def trial_episodes(
         "mrecep_target": trial.pddl.mrecep_target,
         "object_sliced": trial.pddl.object_sliced,
         "subgoals": len(trial.subgoals),
-        "replay_goal": replay.goal,
-        "replay_failures": len(replay.failed_steps),
+        **extra_info,
     }
     counts = {"exact": 0, "merged": 0, "unaligned": 0}
     episodes = []
     for k, annotation in enumerate(trial.annotations):
-        subtasks, status = align_subtasks(trial, annotation)
+        subtasks, status = align_subtasks(trial, annotation, spans)
         counts[status] += 1
         episodes.append(
             Episode(
                 env=env,
-                episode_id=f"{ref.key}/{k}",
-                trajectory_id=ref.key,
+                episode_id=f"{trajectory_id}/{k}",
+                trajectory_id=trajectory_id,
                 goal=annotation.task_desc.strip(),
                 observations=observations,
                 actions=actions,
@@ -166,6 +214,11 @@ class BuildReport:
             "replay_goal_failures": sum(
                 1 for e in self.episodes if e.info["annotation"] == 0 and not e.info["replay_goal"]
             ),
+            **(
+                {"renavigation_failed": self.alignment["renavigation_failed"]}
+                if "renavigation_failed" in self.alignment
+                else {}
+            ),
             "seconds": round(self.seconds, 2),
         }
 
@@ -180,13 +233,14 @@ def build_episodes(
     progress: bool = True,
     record: bool = True,
     env: str = ENV_NAME,
+    renavigate: bool = False,
 ) -> BuildReport:
     """Replay every trial of ``split`` (or the first ``limit``) and make its episodes, sorted
-    by episode id (``record`` and ``env``: see :func:`trial_episodes`)."""
+    by episode id (``record``, ``env`` and ``renavigate``: see :func:`trial_episodes`)."""
     root = resolve_root(alfred_root)
     start = time.perf_counter()
     refs = split_refs(root, split, limit)
-    job = partial(trial_episodes, record=record, env=env)
+    job = partial(trial_episodes, record=record, env=env, renavigate=renavigate)
     results, skipped = map_trials(
         root, refs, job, workers=workers, skip_bad=skip_bad, progress=progress,
         description=f"episodes {split}",
