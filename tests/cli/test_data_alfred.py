@@ -28,3 +28,19 @@ def test_builds_a_store(tmp_path: Path) -> None:
     assert summary["annotations_unaligned"] == 1
     episodes = load_episodes(out)
     assert len(episodes) == 2 and episodes[0].env == "alfred"
+
+
+def test_renavigate_writes_the_renavigated_store(tmp_path: Path) -> None:
+    root = write_toy_root(tmp_path / "alfred")
+    out = tmp_path / "scene.npz"
+    args = ["data", "alfred", "--split", "train", "--out", str(out), "--alfred-root", str(root),
+            "--workers", "1", "--renavigate", "--json"]  # fmt: skip
+    result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    summary = json.loads(result.stdout)
+    assert summary["episodes"] == 2 and summary["renavigation_failed"] == 0
+    episodes = load_episodes(out)
+    assert all(e.trajectory_id.endswith("+scene") for e in episodes)
+    assert all(e.info["source_trajectory"] + "+scene" == e.trajectory_id for e in episodes)
+    refused = runner.invoke(app, [*args, "--features", str(tmp_path)])
+    assert refused.exit_code == 2 and "--renavigate has no frames" in refused.output

@@ -98,6 +98,8 @@ def test_hindsight_separator_segments_d_and_leaves_the_online_head(tmp_path: Pat
     )  # fmt: skip
     boundary = json.loads((out / "boundary.json").read_text())
     assert 0 < boundary["segment_threshold"] < 1 and boundary["segment_f1"] > 0.5
+    separator = json.loads((out / "metrics.json").read_text())["separator"]["valid"]
+    assert separator["hindsight_f1"] > 0.5 and "hindsight_recall" in separator
     models = load_models(out, "cpu", ("separator",))
     assert models.separator is not None and models.separator.hindsight is not None
     # the online agent's separator is the causal end head: a step's end logit does not move

@@ -508,9 +508,12 @@ def separator_stage(run: Run) -> None:
         write_json(run.folder / BOUNDARY, choice)
     distributed.barrier(run.ctx)
     threshold = boundary_threshold(run.folder)
+    late = boundary_threshold(run.folder, offline=True) if model.hindsight is not None else None
     metrics = _per_split(
         run,
-        lambda eps: separator_metrics(model, eps, run.text_ids, threshold, EVAL_BATCH, run.device),
+        lambda eps: separator_metrics(
+            model, eps, run.text_ids, threshold, EVAL_BATCH, run.device, late
+        ),
     )
     metrics["threshold"] = threshold
     metrics["train_episodes"] = len(job.dataset)

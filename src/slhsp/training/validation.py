@@ -56,8 +56,10 @@ def separator_metrics(
     threshold: float,
     batch_size: int,
     device: torch.device | str,
+    hindsight_threshold: float | None = None,
 ) -> dict[str, float]:
-    """Boundary scores of the separator on segmented episodes (exact and +/-1 step)."""
+    """Boundary scores of the separator on segmented episodes (exact and +/-1 step); with
+    ``hindsight_threshold``, its hindsight head's too (``hindsight_precision``, ...)."""
     examples = [
         SeparatorExample(**steps_of(e), goal=goal_ids(e.goal), labels=e.boundaries())
         for e in episodes
@@ -77,6 +79,12 @@ def separator_metrics(
     for other in SWEEP:  # how the threshold trades precision for recall
         ends = [ends_from_probabilities(p, other) for p in probabilities]
         metrics[f"f1@{other}"] = boundary_scores(ends, truth)["f1"]
+    if hindsight_threshold is not None:
+        late = end_probabilities(separator, examples, batch_size, device, hindsight=True)
+        scores = boundary_scores(
+            [ends_from_probabilities(p, hindsight_threshold) for p in late], truth
+        )
+        metrics.update({f"hindsight_{k}": v for k, v in scores.items() if k != "boundaries"})
     return metrics
 
 

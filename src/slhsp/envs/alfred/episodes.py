@@ -131,12 +131,13 @@ def _renavigated_episodes(
         "source_trajectory": trial.ref.key,
         "expert_steps": len(trial.low_actions),
     }
-    return _episodes(
+    episodes, counts = _episodes(
         trial, env, f"{trial.ref.key}{RENAVIGATED}", np.stack(renavigated.observations),
         np.asarray(renavigated.actions, dtype=np.int64),
         np.asarray(renavigated.arguments, dtype=np.int64), info,
         renavigated.spans(len(trial.subgoals)),
     )  # fmt: skip
+    return episodes, {**counts, "renavigation_failed": 0}
 
 
 def _episodes(
