@@ -115,3 +115,15 @@ def test_a_file_base_is_found_beside_it_and_bad_bases_fail_clearly(tmp_path: Pat
     (tmp_path / "list.yaml").write_text("base: [cpu]\n")
     with pytest.raises(ConfigError, match="names one preset"):
         load_config(str(tmp_path / "list.yaml"))
+
+
+def test_cpu_scene_is_cpu_plus_with_the_low_level_for_the_scene_navigator() -> None:
+    scene, plus = load_config("cpu-scene"), load_config("cpu-plus")
+    assert scene.separator.hindsight and not plus.separator.hindsight
+    assert scene.data.renavigated == "data/alfred/train-scene.npz" and plus.data.renavigated == ""
+    assert scene.skills.max_steps == 3288  # cpu's own skill steps on ALFRED train
+    changed = {k for k, v in scene.model_dump().items() if v != plus.model_dump()[k]}
+    assert changed == {"data", "separator", "skills"}
+    for paper in ("paper", "cpu", "babyai", "demo", "tiny"):
+        config = load_config(paper)
+        assert not config.separator.hindsight and config.data.renavigated == ""

@@ -34,6 +34,8 @@ from slhsp.registry import env_names, find_env, method_names
 Log = Callable[[str], None]
 OBSERVATIONS = ("symbolic", "features")
 """What ``--obs`` chooses: the environment's own observations, or its ``<env>-features`` record."""
+RENAVIGATED_STORE = "train-scene.npz"
+"""The renavigated train store under an experiment's data folder (``data.renavigated``)."""
 
 
 @dataclass(frozen=True)
@@ -127,6 +129,13 @@ class Setup:
             for split in spec.splits
         }
 
+    def renavigated_store(self) -> Path | None:
+        """The renavigated train store (absolute; it may not exist yet) where the preset
+        learns from one (``data.renavigated``), else None."""
+        if not load_config(self.preset).data.renavigated:
+            return None
+        return (self.data / RENAVIGATED_STORE).resolve()
+
     def valid_splits(self) -> list[str]:
         """The validation split names of this environment."""
         return [split for split in self.stores() if split != "train"]
@@ -138,6 +147,9 @@ class Setup:
         config.data.env = self.data_env
         config.data.train = str(stores["train"])
         config.data.valid = {split: str(stores[split]) for split in self.valid_splits()}
+        renavigated = self.renavigated_store()
+        if renavigated is not None:
+            config.data.renavigated = str(renavigated)
         if not self.progress:
             config.trainer.progress = False
         return config
@@ -170,4 +182,13 @@ def prepare_stores(setup: Setup, log: Log) -> dict[str, Path]:
         for line in setup.spec.build_data(request, log):
             log(f"data:   {line}")
         log(f"data: {stores[split]}")
+    renavigated = setup.renavigated_store()
+    if renavigated is not None and not renavigated.is_file():
+        settings = {**setup.settings("train"), "renavigate": True}
+        request = DataRequest(
+            "train", renavigated, setup.alfred_root, setup.workers, setup.progress, settings
+        )
+        for line in setup.spec.build_data(request, log):
+            log(f"data:   {line}")
+        log(f"data: {renavigated}")
     return stores

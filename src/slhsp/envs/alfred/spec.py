@@ -38,21 +38,22 @@ def _check(root: str | None) -> None:
 
 
 def _build(request: DataRequest, log: Log) -> list[str]:
-    """The split's expert replayed in the simulator: settings ``limit`` (first N trials) and
-    ``skip_bad`` (skip unreadable trials; experiments do)."""
+    """The split's expert replayed in the simulator: settings ``limit`` (first N trials),
+    ``skip_bad`` (skip unreadable trials; experiments do) and ``renavigate`` (the ``scene``
+    navigator's paths in place of the expert's Go tos)."""
     from slhsp.data.store import save_episodes
     from slhsp.envs.alfred.episodes import build_episodes
 
     settings = dict(request.settings)
-    unknown = set(settings) - {"limit", "skip_bad"}
+    unknown = set(settings) - {"limit", "skip_bad", "renavigate"}
     if unknown:
-        raise ValueError(f"ALFRED data takes limit=N and skip_bad=true|false, not "
-                         f"{', '.join(sorted(unknown))}")  # fmt: skip
+        raise ValueError(f"ALFRED data takes limit=N, skip_bad=true|false and "
+                         f"renavigate=true|false, not {', '.join(sorted(unknown))}")  # fmt: skip
     log(f"data: building ALFRED {request.split} episodes into {request.out}")
     report = build_episodes(
         request.split, request.root, workers=request.workers or 2,
         limit=settings.get("limit"), skip_bad=bool(settings.get("skip_bad", True)),
-        progress=request.progress,
+        progress=request.progress, renavigate=bool(settings.get("renavigate", False)),
     )  # fmt: skip
     if not report.episodes:
         raise ValueError(f"no episodes built for ALFRED split {request.split}")
