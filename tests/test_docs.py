@@ -26,7 +26,14 @@ DOCUMENTS = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
 ORDER = ("data", "train", "evaluate", "sim", "experiment", "plot", "demo")
 SIZES = {"--episodes": "8", "--seeds": "1", "--workers": "1"}
 PRESETS = {"cpu", "paper", "babyai", "demo"}
-BEYOND = {"cpu-plus": ["data.step_texts=templates"]}
+BEYOND = {
+    "cpu-plus": ["data.step_texts=templates"],
+    "cpu-scene": [
+        "data.step_texts=templates",
+        "separator.hindsight=true",
+        "data.renavigated=data/alfred/train-scene.npz",
+    ],
+}
 """Presets beyond the paper: trained as tiny with their own settings."""
 
 
