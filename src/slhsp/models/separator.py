@@ -65,18 +65,10 @@ class Separator(nn.Module):
         mask = causal_mask(steps.shape[1], steps.device) & step_valid[:, None, :]  # [B, T, T]
         return self.encoder(steps, positions, mask, goal, goal_mask)
 
-    def forward(
-        self,
-        observations: Tensor,
-        actions: Tensor,
-        arguments: Tensor,
-        step_valid: Tensor,
-        goal: Tensor,
-        goal_mask: Tensor,
-    ) -> Tensor:
-        """End-of-subtask logits of every step [B, T]."""
-        features = self.features(observations, actions, arguments, step_valid, goal, goal_mask)
-        return self.head(features).squeeze(-1)
+    def forward(self, *inputs: Tensor) -> Tensor:
+        """End-of-subtask logits of every step [B, T], from the inputs of :meth:`features`
+        (observations, actions, arguments, step_valid, goal, goal_mask)."""
+        return self.head(self.features(*inputs)).squeeze(-1)
 
     def hindsight_logits(self, features: Tensor) -> Tensor:
         """[B, T] logits that step t ended a subtask, read at step t+1 (the last step: from
