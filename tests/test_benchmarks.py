@@ -131,3 +131,43 @@ def test_interaction_distance_measures_the_expert_and_the_scene_navigators_poses
         for pose in ("expert", "scene"):
             stats = summary[group][pose]
             assert 0 < stats["median"] <= stats["p90"] <= 2.0
+
+
+def _task_rows(path: Path, plans: dict[str, tuple[list[str], bool]]) -> Path:
+    rows = [
+        {"section": "tasks", "episode_id": episode, "instructions": plan, "success": success}
+        for episode, (plan, success) in plans.items()
+    ]
+    path.write_text("".join(json.dumps(row) + "\n" for row in [{"section": "offline"}, *rows]))
+    return path
+
+
+def test_plan_errors_splits_tasks_by_whether_the_plan_has_the_true_interactions(
+    tmp_path: Path,
+) -> None:
+    bench = _benchmark("plan_errors")
+    true = [
+        "Go to the counter",
+        "Pick up the apple",
+        "Go to the fridge",
+        "Put the apple in the fridge",
+    ]
+    agent = _task_rows(tmp_path / "agent.jsonl", {
+        "same": (true, True),
+        "other goto": (["Go to the table", *true[1:]], False),
+        "wrong pickup": (["Go to the counter", "Pick up the egg", *true[2:]], False),
+        "short": (true[:2], False),
+    })  # fmt: skip
+    episodes = ("same", "other goto", "wrong pickup", "short")
+    truth = _task_rows(tmp_path / "true.jsonl", {e: (true, e != "short") for e in episodes})
+    report = bench.compare(bench.read_tasks(agent), bench.read_tasks(truth))
+    assert report["tasks"] == 4 and report["whole_plan_right"] == 1
+    assert report["right_interactions"] == {
+        "tasks": 2, "v_task_agent": 50.0, "v_task_true_plan": 100.0,
+    }  # fmt: skip
+    assert report["wrong_interactions"] == {
+        "tasks": 2, "v_task_agent": 0.0, "v_task_true_plan": 50.0,
+    }  # fmt: skip
+    assert report["first_divergence"] == {"wrong:pick up": 1, "missing": 1}
+    with pytest.raises(SystemExit, match="no task rows"):
+        bench.read_tasks(_task_rows(tmp_path / "empty.jsonl", {}))
