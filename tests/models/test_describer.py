@@ -212,6 +212,9 @@ def test_delexicalised_describer_writes_the_plan_of_an_object_it_never_saw() -> 
     fit(describer, [describer.input_ids(g, []) for g in goals], targets, steps=120)
     written = describer.eval().next_instructions(["heat a tomato", "heat an apple"], [[], []])
     assert written == ["pick up the tomato", "pick up the apple"]
+    describer.names_objects = True  # plans in templates: the class's name, not the goal's words
+    assert describer.next_instructions(["heat a tomatoes"], [[]]) == ["pick up the tomato"]
+    describer.names_objects = False
     # a goal with no slot ("the lamp" may be either lamp): its placeholders are never written
     # (unfilled, they would leave "pick up the" with no object)
     unslotted = describer.next_instructions(["heat the lamp"], [[]])[0]
@@ -220,3 +223,18 @@ def test_delexicalised_describer_writes_the_plan_of_an_object_it_never_saw() -> 
     describer.lexicon = None
     with pytest.raises(RuntimeError, match="lexicon"):
         describer.input_ids("heat an apple", [])
+
+
+@pytest.mark.parametrize(("step_texts", "names"), [("templates", True), ("annotations", False)])
+def test_a_run_gives_its_describer_the_environment_and_how_its_plans_name_objects(
+    step_texts: str, names: bool
+) -> None:
+    from slhsp.config import load_config
+    from slhsp.envs.alfred.lexicon import LEXICON
+    from slhsp.training.run import attach_environment, environment_spaces
+
+    config = load_config("cpu", [f"data.step_texts={step_texts}"])
+    describer = _describer()
+    attach_environment(describer, config, environment_spaces("alfred").observation)
+    assert describer.lexicon is LEXICON and describer.names_objects is names
+    assert describer.observation_reader is not None

@@ -41,9 +41,10 @@ class Lexicon(Protocol):
         """``text`` with every mention of a slot's object replaced by its placeholder."""
         ...
 
-    def relexicalize(self, text: str, slots: tuple[Slot, ...]) -> str:
+    def relexicalize(self, text: str, slots: tuple[Slot, ...], names: bool = False) -> str:
         """``text`` with each placeholder replaced by words for its object (a placeholder
-        without a slot is left out)."""
+        without a slot is left out); with ``names``, always by the object's canonical name
+        (plans in templates name objects so)."""
         ...
 
     def named(self, text: str) -> tuple[str, ...]:

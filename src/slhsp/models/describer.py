@@ -96,6 +96,9 @@ class Describer(nn.Module):
         # the environment's object names (EnvSpec.lexicon), set like the observation reader;
         # a delexicalised describer needs it, the describer's class-level metrics read it
         self.lexicon: Lexicon | None = None
+        # whether its plans name objects by their class names (plans in templates), so that a
+        # delexicalised describer fills its placeholders with those; set with the lexicon
+        self.names_objects = False
         # the environment's observation in words, set by whoever builds or loads it for an
         # environment (a grounded describer's expert groundings are read with it)
         self.observation_reader: ObservationReader | None = None
@@ -285,7 +288,7 @@ class Describer(nn.Module):
         """``text`` with its placeholders filled back (as it is where not delexicalised)."""
         if text is None or not self.delexicalize or self.lexicon is None:
             return text
-        return self.lexicon.relexicalize(text, slots)
+        return self.lexicon.relexicalize(text, slots, names=self.names_objects)
 
     def _generate(
         self,

@@ -175,6 +175,14 @@ def environment_lexicon(env: str) -> Lexicon | None:
     return spec.lexicon if spec is not None else None
 
 
+def attach_environment(describer: Describer, config: Config, observation: ObservationSpec) -> None:
+    """Give ``describer`` what it reads of the run's environment: its observations in words,
+    its object names, and whether the plans name objects as templates do."""
+    describer.observation_reader = observation_reader(config.data.env, observation)
+    describer.lexicon = environment_lexicon(config.data.env)
+    describer.names_objects = config.data.step_texts == "templates"
+
+
 def write_json(path: Path, value: Any) -> None:
     """Write JSON atomically."""
     checkpoint.write_json(path, value)
@@ -332,9 +340,7 @@ def load_models(
         load_weights(model, weights)
         loaded[stage] = model.to(device).eval()
     if loaded["describer"] is not None:
-        reader = observation_reader(config.data.env, spaces.observation)
-        loaded["describer"].observation_reader = reader
-        loaded["describer"].lexicon = environment_lexicon(config.data.env)
+        attach_environment(loaded["describer"], config, spaces.observation)
     threshold = boundary_threshold(run_dir) if (run_dir / BOUNDARY).is_file() else 0.5
     return RunModels(config, spaces, tokenizer, **loaded, boundary_threshold=threshold)
 

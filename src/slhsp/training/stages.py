@@ -87,13 +87,12 @@ from slhsp.training.run import (
     TOKENIZER,
     RunError,
     Spaces,
+    attach_environment,
     boundary_threshold,
     build_prior,
     build_separator,
     build_skills,
-    environment_lexicon,
     environment_spaces,
-    observation_reader,
     read_json,
     repair_damaged,
     require_stage,
@@ -893,8 +892,7 @@ def describer_job(run: Run) -> StageJob:
         raise RunError("the ann subset is empty: raise data.ann_percent")
     seed_initialisation(run, "describer")
     describer = Describer.build(cfg.describer, run.tokenizer)
-    describer.observation_reader = observation_reader(cfg.data.env, run.spaces.observation)
-    describer.lexicon = environment_lexicon(cfg.data.env)
+    attach_environment(describer, cfg, run.spaces.observation)
     if cfg.describer.delexicalize and describer.lexicon is None:
         raise RunError(
             f"describer.delexicalize: environment {cfg.data.env!r} has no lexicon of the "

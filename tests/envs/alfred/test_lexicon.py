@@ -38,6 +38,10 @@ def test_placeholders_are_filled_with_the_goal_words_or_in_a_go_to_the_class_nam
     assert LEXICON.relexicalize("Go to the <o2>", slots) == "Go to the garbage can"
     # a placeholder without a slot is left out
     assert LEXICON.relexicalize("pick up the <o3>", slots) == "pick up the"
+    # plans in templates name every object by its class's name
+    assert LEXICON.relexicalize("put the <o1> in the <o2>", slots, names=True) == (
+        "put the tomato in the garbage can"
+    )
 
 
 def test_delexicalised_text_round_trips_to_the_goal_words() -> None:

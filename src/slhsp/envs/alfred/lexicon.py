@@ -5,7 +5,8 @@ A slot is an object class the goal names with words of that class only ("tomato"
 small describer confuse its two placeholders, "pick up the laptop from the lamp"). In an
 instruction, any words that can mean the slot's class are its mention ("the trash can" for the
 goal's "bin"). Filling a placeholder back uses the goal's words, except in a navigation
-instruction ("Go to the X"), which gets the class's own name as the plan templates have it.
+instruction ("Go to the X") and in plans in templates (``data.step_texts=templates``), which
+get the class's own name as the plan templates have it.
 """
 
 from __future__ import annotations
@@ -47,11 +48,11 @@ class AlfredLexicon:
                 last = end
         return "".join([*pieces, text[last:]])
 
-    def relexicalize(self, text: str, slots: tuple[Slot, ...]) -> str:
-        """``text`` with its placeholders filled: the goal's words, or in a navigation
-        instruction the class's name."""
+    def relexicalize(self, text: str, slots: tuple[Slot, ...], names: bool = False) -> str:
+        """``text`` with its placeholders filled: the goal's words, or the class's name in a
+        navigation instruction and everywhere with ``names`` (plans in templates)."""
         by_placeholder = {s.placeholder: s for s in slots}
-        navigation = _NAVIGATION.match(text) is not None
+        navigation = names or _NAVIGATION.match(text) is not None
 
         def fill(match: re.Match[str]) -> str:
             slot = by_placeholder.get(match.group())
