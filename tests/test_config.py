@@ -122,8 +122,10 @@ def test_cpu_scene_is_cpu_plus_with_the_low_level_for_the_scene_navigator() -> N
     assert scene.separator.hindsight and not plus.separator.hindsight
     assert scene.data.renavigated == "data/alfred/train-scene.npz" and plus.data.renavigated == ""
     assert scene.skills.max_steps == 3288  # cpu's own skill steps on ALFRED train
+    assert scene.describer.delexicalize and not plus.describer.delexicalize
     changed = {k for k, v in scene.model_dump().items() if v != plus.model_dump()[k]}
-    assert changed == {"data", "separator", "skills"}
+    assert changed == {"data", "separator", "skills", "describer"}
     for paper in ("paper", "cpu", "babyai", "demo", "tiny"):
         config = load_config(paper)
         assert not config.separator.hindsight and config.data.renavigated == ""
+        assert not config.describer.delexicalize

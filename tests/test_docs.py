@@ -32,6 +32,7 @@ BEYOND = {
         "data.step_texts=templates",
         "separator.hindsight=true",
         "data.renavigated=data/alfred/train-scene.npz",
+        "describer.delexicalize=true",
     ],
 }
 """Presets beyond the paper: trained as tiny with their own settings."""

@@ -90,9 +90,11 @@ def test_only_a_run_folder_of_another_run_can_be_reused(
 def test_a_baseline_stage_reads_every_stage_before_it() -> None:
     assert PSEUDO_LABEL.reads["separator"] == ("model", "separator")
     assert PSEUDO_LABEL.reads["describer"] == (
-        "method", "data.ann_percent", "data.step_texts", "model", "separator", "labeler",
-        "policy", "describer",
+        "method", "data.ann_percent", "data.step_texts", "model", "data.renavigated",
+        "separator", "labeler", "policy", "describer",
     )  # fmt: skip
+    # the segmentation reads the renavigated trajectories it also segments
+    assert PSEUDO_LABEL.reads["segment"] == ("model", "separator", "data.renavigated")
 
 
 def test_a_method_that_declares_no_reads_takes_no_stages(synthetic_run: Path) -> None:

@@ -7,8 +7,13 @@
 #   --renavigate --out data/alfred/train-scene.npz`), each annotated exactly when its expert
 #   trajectory is;
 # - the skill VAE trains as many steps as cpu's does on ALFRED train (8 epochs of 6,574
-#   trajectories in batches of 16), so the extra trajectories add data, not compute.
+#   trajectories in batches of 16), so the extra trajectories add data, not compute;
+# - the describer is delexicalised: the objects the goal names are placeholders in its input
+#   and output, filled back with the class names the templates use (measured to help with the
+#   `scene` navigator in session 19, docs/results.md).
 base: cpu-plus
+describer:
+  delexicalize: true
 data:
   renavigated: data/alfred/train-scene.npz
 separator:
