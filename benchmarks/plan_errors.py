@@ -42,10 +42,14 @@ def read_tasks(path: Path) -> dict[str, dict[str, Any]]:
     return rows
 
 
+def normalised(plan: Sequence[str]) -> list[str]:
+    """The plan's steps in lower case with single spaces."""
+    return [" ".join(text.lower().split()) for text in plan]
+
+
 def interactions(plan: Sequence[str]) -> list[str]:
     """The plan's steps other than navigation, normalised."""
-    steps = (" ".join(text.lower().split()) for text in plan)
-    return [step for step in steps if step and not step.startswith(NAVIGATION_PREFIX)]
+    return [s for s in normalised(plan) if s and not s.startswith(NAVIGATION_PREFIX)]
 
 
 def first_divergence(planned: Sequence[str], true: Sequence[str]) -> str:
@@ -58,7 +62,7 @@ def first_divergence(planned: Sequence[str], true: Sequence[str]) -> str:
 
 def _kind(step: str) -> str:
     words = step.split()
-    return " ".join(words[:2]) if words[:1] == ["pick"] or words[:1] == ["turn"] else words[0]
+    return " ".join(words[:2]) if words[0] in ("pick", "turn") else words[0]
 
 
 def compare(agent: dict[str, dict[str, Any]], truth: dict[str, dict[str, Any]]) -> dict[str, Any]:
@@ -73,13 +77,9 @@ def compare(agent: dict[str, dict[str, Any]], truth: dict[str, dict[str, Any]]) 
         planned, true = agent[episode_id]["instructions"], truth[episode_id]["instructions"]
         got, want = interactions(planned), interactions(true)
         outcome = (bool(agent[episode_id]["success"]), bool(truth[episode_id]["success"]))
-        whole_plan_right += [" ".join(s.lower().split()) for s in planned] == [
-            " ".join(s.lower().split()) for s in true
-        ]
-        if got == want:
-            groups[GROUPS[0]].append(outcome)
-        else:
-            groups[GROUPS[1]].append(outcome)
+        whole_plan_right += normalised(planned) == normalised(true)
+        groups[GROUPS[got != want]].append(outcome)
+        if got != want:
             divergences[first_divergence(got, want)] += 1
     report: dict[str, Any] = {"tasks": len(shared), "whole_plan_right": whole_plan_right}
     for name, outcomes in groups.items():

@@ -52,13 +52,13 @@ class AlfredLexicon:
         """``text`` with its placeholders filled: the goal's words, or the class's name in a
         navigation instruction and everywhere with ``names`` (plans in templates)."""
         by_placeholder = {s.placeholder: s for s in slots}
-        navigation = names or _NAVIGATION.match(text) is not None
+        class_names = names or _NAVIGATION.match(text) is not None
 
         def fill(match: re.Match[str]) -> str:
             slot = by_placeholder.get(match.group())
             if slot is None:
                 return " "
-            return f" {slot.name if navigation else slot.words} "
+            return f" {slot.name if class_names else slot.words} "
 
         filled = _PLACEHOLDER.sub(fill, text)
         return re.sub(r"\s+([.,;:!?])", r"\1", re.sub(r"\s+", " ", filled)).strip()
