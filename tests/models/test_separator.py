@@ -69,7 +69,7 @@ def test_training_fits_a_tiny_batch() -> None:
     model = Separator(SPEC, SPACE, VOCAB, CONFIG)
     batch = step_batch()
     optimizer = torch.optim.AdamW(model.parameters(), lr=1e-2)
-    for _ in range(60):
+    for _ in range(150):  # 60 left one step at the boundary, on one thread count but not another
         out = model.loss(_logits(model, batch), batch["labels"], batch["step_valid"])
         optimizer.zero_grad()
         (out.total / out.count).backward()
