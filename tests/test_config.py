@@ -129,3 +129,12 @@ def test_cpu_scene_is_cpu_plus_with_the_low_level_for_the_scene_navigator() -> N
         config = load_config(paper)
         assert not config.separator.hindsight and config.data.renavigated == ""
         assert not config.describer.delexicalize
+        assert config.describer.kind == "t5"
+
+
+def test_cpu_retrieval_is_cpu_scene_with_the_describer_by_retrieval() -> None:
+    retrieval, scene = load_config("cpu-retrieval"), load_config("cpu-scene")
+    assert retrieval.describer.kind == "retrieval" and scene.describer.kind == "t5"
+    assert retrieval.describer.neighbours == 5 and retrieval.describer.delexicalize
+    changed = {k for k, v in retrieval.model_dump().items() if v != scene.model_dump()[k]}
+    assert changed == {"describer"}

@@ -35,6 +35,7 @@ BEYOND = {
         "describer.delexicalize=true",
     ],
 }
+BEYOND["cpu-retrieval"] = [*BEYOND["cpu-scene"], "describer.kind=retrieval"]
 """Presets beyond the paper: trained as tiny with their own settings."""
 
 

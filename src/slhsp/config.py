@@ -15,7 +15,14 @@ from pathlib import Path
 from typing import Any, Literal, get_origin
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 from slhsp.registry import env_names, method_names
 
@@ -159,8 +166,16 @@ class PolicyConfig(StageConfig):
 
 
 class DescriberConfig(StageConfig):
-    """Describer pi_de: a T5 model."""
+    """Describer pi_de: a T5 model (the paper's), or retrieval from the annotated plans."""
 
+    # not in the paper: "retrieval" plans by the annotated plans of the nearest goals
+    # (slhsp.models.retrieval_describer); nothing is optimised, the T5 fields are not read
+    kind: Literal["t5", "retrieval"] = Field(
+        "t5", description="t5 (the paper's seq2seq) or retrieval (nearest annotated plans)"
+    )
+    neighbours: int = Field(
+        5, ge=1, description="retrieval: the nearest agreeing annotated plans that vote"
+    )
     pretrained: str | None = Field(
         None, description="local T5 checkpoint folder to fine-tune (None: train from scratch)"
     )
@@ -188,6 +203,15 @@ class DescriberConfig(StageConfig):
     delexicalize: bool = Field(
         False, description="read and write the goal's objects as placeholders (ALFRED)"
     )
+
+    @model_validator(mode="after")
+    def _retrieval_is_open_loop(self) -> DescriberConfig:
+        if self.kind == "retrieval" and self.grounded:
+            raise ValueError(
+                "describer.kind=retrieval plans from the goal and the plan so far only: "
+                "set describer.grounded=false (or describer.kind=t5)"
+            )
+        return self
 
 
 class TrainerConfig(_Section):

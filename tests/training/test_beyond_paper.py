@@ -193,3 +193,21 @@ def test_renavigated_store_of_other_trajectories_is_refused(tmp_path: Path) -> N
     with pytest.raises(RunError, match=r"renavigate no trajectory of data\.train"):
         run_stages(config, tmp_path / "run", ("separator",), train=TRAIN, valid=VALID,
                    spaces=Spaces(SPEC, SPACE))  # fmt: skip
+
+
+def test_retrieval_describer_is_a_stage_without_optimisation_and_plans_online(
+    synthetic_run: Path, tmp_path: Path
+) -> None:
+    run = retrained(synthetic_run, tmp_path / "run", "describer", "describer.kind=retrieval")
+    metrics = json.loads((run / "metrics.json").read_text())["describer"]
+    # it holds one plan per annotated episode; the synthetic goals name their plan exactly
+    assert metrics["train_examples"] == len(load_models(run, "cpu", ("describer",)).describer
+                                            .plans())  # type: ignore[union-attr]  # fmt: skip
+    assert metrics["valid"]["exact_match"] > 0.5
+    done = json.loads((run / "describer" / "done.json").read_text())
+    assert done["steps"] == 0 and len(done["sha256"]) == 64
+    agent = HierarchicalAgent.load(run)
+    assert agent.planner is not None and not agent.planner.grounded
+    episodes = VALID["valid"]
+    results = run_tasks(agent, [SyntheticEnv() for _ in episodes], episodes)
+    assert all(r.instructions for r in results)

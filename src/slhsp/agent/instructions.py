@@ -20,7 +20,7 @@ from slhsp.agent.policy import Predictions
 from slhsp.data.episode import NO_ARGUMENT, Episode
 from slhsp.envs.grounding import Grounding, expert_groundings
 from slhsp.methods import INSTRUCTION_SOURCES
-from slhsp.models.describer import Describer
+from slhsp.models.planning import InstructionWriter
 
 SKILL_SOURCES = ("posterior", "zero")
 """SLHSP's diagnostic skill sources (no instruction read; see the module docstring)."""
@@ -44,7 +44,7 @@ def check_source(instructions: str, allowed: Sequence[str] = INSTRUCTION_SOURCES
 def subtask_texts(
     episodes: Sequence[Episode],
     instructions: str = "plan",
-    describer: Describer | None = None,
+    describer: InstructionWriter | None = None,
     batch_size: int = 256,
 ) -> list[list[str | None]]:
     """The text conditioning each ground-truth subtask (None: the describer ended the plan; a

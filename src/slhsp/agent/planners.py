@@ -12,7 +12,7 @@ from collections.abc import Sequence
 from slhsp.agent.parts import Planner
 from slhsp.agent.policy import END_OF_PLAN, MAX_SUBTASKS, AgentState
 from slhsp.envs.grounding import OK, Grounding, verdict_of
-from slhsp.models.describer import Describer
+from slhsp.models.planning import InstructionWriter
 
 PLAN_BATCH = 256
 
@@ -26,7 +26,7 @@ class DescriberPlanner:
     stepwise = True
 
     def __init__(
-        self, describer: Describer, max_subtasks: int, repeat_after_ok: bool = False
+        self, describer: InstructionWriter, max_subtasks: int, repeat_after_ok: bool = False
     ) -> None:
         self.describer = describer
         self.max_subtasks = max_subtasks

@@ -43,8 +43,8 @@ from slhsp.baselines.teacher_forcing import teacher_forced_predictions
 from slhsp.config import AgentConfig, read_run_config
 from slhsp.data.episode import NO_ARGUMENT, Episode
 from slhsp.envs.base import ActionSpace
-from slhsp.models.describer import Describer
 from slhsp.models.observation import previous_actions
+from slhsp.models.planning import InstructionWriter
 from slhsp.training.examples import collate_text
 from slhsp.training.run import RunModels, load_models, require_stage
 from slhsp.training.trainer import load_weights
@@ -70,7 +70,7 @@ class TextController:
         texts: TextIds,
         reads_goal: bool,
         space: ActionSpace,
-        describer: Describer | None = None,
+        describer: InstructionWriter | None = None,
     ) -> None:
         self.policy = policy.to(texts.device).eval()
         self.texts = texts

@@ -30,7 +30,7 @@ from typing import Any
 import torch
 from transformers import PreTrainedTokenizerBase
 
-from slhsp.config import Config, DataConfig, read_run_config
+from slhsp.config import Config, DataConfig, DescriberConfig, read_run_config
 from slhsp.data.episode import Episode
 from slhsp.data.text import load_tokenizer
 from slhsp.envs.base import ActionSpace, ObservationSpec
@@ -38,7 +38,9 @@ from slhsp.envs.grounding import ObservationReader
 from slhsp.envs.lexicon import Lexicon
 from slhsp.envs.spec import EnvSpec, SeenArguments
 from slhsp.models.describer import Describer
+from slhsp.models.planning import InstructionWriter
 from slhsp.models.prior import SkillPrior
+from slhsp.models.retrieval_describer import RetrievalDescriber
 from slhsp.models.separator import Separator
 from slhsp.models.skills import SkillModel
 from slhsp.training import checkpoint
@@ -175,7 +177,16 @@ def environment_lexicon(env: str) -> Lexicon | None:
     return spec.lexicon if spec is not None else None
 
 
-def attach_environment(describer: Describer, config: Config, observation: ObservationSpec) -> None:
+def describer_from_spec(folder: Path, config: DescriberConfig) -> Describer | RetrievalDescriber:
+    """An untrained describer of ``config.kind`` shaped as the saved one (load weights next)."""
+    if config.kind == "retrieval":
+        return RetrievalDescriber.from_spec(folder, config)
+    return Describer.from_spec(folder, config)
+
+
+def attach_environment(
+    describer: InstructionWriter, config: Config, observation: ObservationSpec
+) -> None:
     """Give ``describer`` what it reads of the run's environment: its observations in words,
     its object names, and whether the plans name objects as templates do."""
     describer.observation_reader = observation_reader(config.data.env, observation)
@@ -310,7 +321,7 @@ class RunModels:
     separator: Separator | None
     skills: SkillModel | None
     prior: SkillPrior | None
-    describer: Describer | None
+    describer: InstructionWriter | None
     boundary_threshold: float = 0.5  # the separator stage's choice (boundary.json)
 
 
@@ -331,7 +342,7 @@ def load_models(
         "separator": lambda: build_separator(config, spaces, vocab),
         "skills": lambda: build_skills(config, spaces, vocab),
         "prior": lambda: build_prior(config, vocab, spaces),
-        "describer": lambda: Describer.from_spec(run_dir / DESCRIBER_SPEC, config.describer),
+        "describer": lambda: describer_from_spec(run_dir / DESCRIBER_SPEC, config.describer),
     }
     loaded: dict[str, Any] = dict.fromkeys(NETWORK_STAGES)
     for stage in stages:

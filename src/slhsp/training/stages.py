@@ -57,7 +57,9 @@ from slhsp.log import info as log_info
 from slhsp.machine import anonymous_memory_mb, torch_threads
 from slhsp.methods import find_method
 from slhsp.models.describer import Describer
+from slhsp.models.planning import InstructionWriter
 from slhsp.models.prior import prior_of_batch
+from slhsp.models.retrieval_describer import RetrievalDescriber
 from slhsp.models.separator import Separator, inverse_frequency_weights
 from slhsp.training import distributed
 from slhsp.training.concurrent import split_threads, start_describer
@@ -113,6 +115,7 @@ from slhsp.training.trainer import (
     fit,
     load_weights,
     seed_everything,
+    write_unoptimised_stage,
 )
 from slhsp.training.validation import (
     decoder_metrics,
@@ -389,6 +392,7 @@ def _parallel_describer(run: Run, stages: Sequence[str], given_data: bool) -> bo
     others = [s for s in stages if s != "describer" and not finished(run, s, outputs.get(s))]
     return (
         run.config.trainer.parallel_describer
+        and run.config.describer.kind == "t5"  # retrieval takes seconds
         and "describer" in stages
         and bool(others)
         and not finished(run, "describer")
@@ -872,16 +876,47 @@ def describer_stage(run: Run) -> None:
         return
     started = time.perf_counter()
     cfg = run.config
-    job = describer_job(run)
-    if run.ctx.is_main:
-        job.model.save_spec(run.folder / DESCRIBER_SPEC)
-    job.fit(run)
-    describer = job.model.to(run.device).eval()
+    if cfg.describer.kind == "retrieval":
+        describer: InstructionWriter = retrieval_describer(run)
+        examples = len(describer.plans())
+    else:
+        job = describer_job(run)
+        if run.ctx.is_main:
+            job.model.save_spec(run.folder / DESCRIBER_SPEC)
+        job.fit(run)
+        describer = job.model.to(run.device).eval()
+        examples = len(job.dataset)
     metrics = _per_split(
         run, lambda eps: describer_metrics(describer, eps, 64, cfg.agent.max_subtasks)
     )
-    metrics["train_examples"] = len(job.dataset)
+    metrics["train_examples"] = examples
     record_stage(run, "describer", started, metrics)
+
+
+def retrieval_describer(run: Run) -> RetrievalDescriber:
+    """The retrieval describer of the ann subset's plans, written as the stage's weights."""
+    cfg = run.config
+    annotated = run.split.annotated(run.train)
+    if not annotated:
+        raise RunError("the ann subset is empty: raise data.ann_percent")
+    plans = [(e.goal, [s.plan_text or "" for s in e.subtasks]) for e in annotated]
+    describer = RetrievalDescriber.build(cfg.describer, plans)
+    attach_environment(describer, cfg, run.spaces.observation)
+    _check_lexicon(describer, cfg)
+    if run.ctx.is_main:
+        describer.save_spec(run.folder / DESCRIBER_SPEC)
+        write_unoptimised_stage(run.folder, "describer", describer)
+    distributed.barrier(run.ctx)
+    return describer.eval()
+
+
+def _check_lexicon(describer: InstructionWriter, cfg: Config) -> None:
+    """RunError where a delexicalised describer's environment names no objects."""
+    if cfg.describer.delexicalize and describer.lexicon is None:
+        raise RunError(
+            f"describer.delexicalize: environment {cfg.data.env!r} has no lexicon of the "
+            "objects its goals name (alfred has one); set describer.delexicalize=false"
+        )
 
 
 def describer_job(run: Run) -> StageJob:
@@ -893,11 +928,7 @@ def describer_job(run: Run) -> StageJob:
     seed_initialisation(run, "describer")
     describer = Describer.build(cfg.describer, run.tokenizer)
     attach_environment(describer, cfg, run.spaces.observation)
-    if cfg.describer.delexicalize and describer.lexicon is None:
-        raise RunError(
-            f"describer.delexicalize: environment {cfg.data.env!r} has no lexicon of the "
-            "objects its goals name (alfred has one); set describer.delexicalize=false"
-        )
+    _check_lexicon(describer, cfg)
     examples = describer_examples(describer, annotated, cfg.describer.retry_fraction, cfg.seed)
 
     def collate(items: list[DescriberExample]) -> dict[str, torch.Tensor]:

@@ -173,6 +173,20 @@ def stage_done(run_dir: Path, stage: str) -> bool:
     return (folder / DONE).is_file() and (folder / WEIGHTS).is_file()
 
 
+def write_unoptimised_stage(run_dir: Path, stage: str, model: torch.nn.Module) -> TrainResult:
+    """Finish a stage whose model is built without optimisation (a retrieval describer): its
+    weights and ``done.json``, as :func:`fit` writes them, with no steps."""
+    folder = stage_dir(run_dir, stage)
+    folder.mkdir(parents=True, exist_ok=True)
+    result = TrainResult(stage, 0, 0, math.nan, [], folder / WEIGHTS)
+    checkpoint.save_weights(model, result.weights_path)
+    record: dict[str, Any] = {**asdict(result), "weights": WEIGHTS}
+    del record["weights_path"]
+    record["sha256"] = checkpoint.file_sha256(result.weights_path)
+    checkpoint.write_json(folder / DONE, record)
+    return result
+
+
 def weights_problem(run_dir: Path, stage: str) -> str | None:
     """What is wrong with a finished stage's weights (None: nothing, or not finished): missing,
     another hash than the one ``done.json`` recorded, or not a readable safetensors file."""

@@ -29,7 +29,7 @@ from slhsp.data.episode import NO_ARGUMENT, Episode
 from slhsp.data.text import normalize_text
 from slhsp.envs.grounding import Grounding, expert_groundings
 from slhsp.models.blocks import gaussian_kl
-from slhsp.models.describer import Describer
+from slhsp.models.planning import InstructionWriter
 from slhsp.models.prior import SkillPrior, prior_of_batch
 from slhsp.models.separator import Separator
 from slhsp.models.skills import SkillModel
@@ -279,7 +279,7 @@ def _accuracy_by_kind(
 
 
 def describer_metrics(
-    describer: Describer,
+    describer: InstructionWriter,
     episodes: Sequence[Episode],
     batch_size: int,
     max_subtasks: int,
@@ -345,7 +345,7 @@ def describer_metrics(
 
 
 def _class_matches(
-    describer: Describer,
+    describer: InstructionWriter,
     predicted: Sequence[str | None],
     targets: Sequence[str | None],
     kinds: Sequence[str | None],
@@ -369,7 +369,7 @@ def _class_matches(
 
 
 def free_running_plans(
-    describer: Describer,
+    describer: InstructionWriter,
     goals: Sequence[str],
     batch_size: int,
     max_subtasks: int,

@@ -15,6 +15,9 @@ def test_slots_are_the_objects_of_the_goal_in_order() -> None:
     # "lamp" may be a desk or a floor lamp: no slot
     assert [s.key for s in LEXICON.slots("Look at a mug under a lamp.")] == ["Mug"]
     assert LEXICON.slots("Turn around twice.") == ()
+    # a head of lettuce is lettuce, not the shower head
+    for goal in ("Place a chilled head of lettuce on a plate.", "Put a lettuce head in the sink."):
+        assert LEXICON.slots(goal)[0].key == "Lettuce"
 
 
 def test_any_words_for_a_slot_class_become_its_placeholder() -> None:
