@@ -161,9 +161,10 @@ class RetrievalDescriber(nn.Module):
                     rests.append((plan[plan.index(wanted[-1]) + 1 :], float(similarity[row])))
                     if len(rests) == self.neighbours:
                         break
+        skipped = normalize_text(avoid) if avoid is not None else None
         votes: dict[tuple[str, ...], float] = {}
         for rest, weight in rests:
-            if avoid is not None and rest and rest[0] == normalize_text(avoid):
+            if rest and rest[0] == skipped:
                 continue
             votes[rest] = votes.get(rest, 0.0) + weight
         if not votes:
@@ -171,9 +172,7 @@ class RetrievalDescriber(nn.Module):
         best = max(votes, key=lambda rest: votes[rest])  # the first seen among equal votes
         return best[0] if best else None
 
-    def _ranked(
-        self, index: _Index, goal: str
-    ) -> tuple[tuple[Slot, ...], np.ndarray, np.ndarray]:
+    def _ranked(self, index: _Index, goal: str) -> tuple[tuple[Slot, ...], np.ndarray, np.ndarray]:
         """``goal``'s slots, the rows of the plans it can fill, most similar goal first, and
         every plan's similarity (kept for the goal's later steps)."""
         cached = self._ranking.get(goal)

@@ -896,10 +896,7 @@ def describer_stage(run: Run) -> None:
 def retrieval_describer(run: Run) -> RetrievalDescriber:
     """The retrieval describer of the ann subset's plans, written as the stage's weights."""
     cfg = run.config
-    annotated = run.split.annotated(run.train)
-    if not annotated:
-        raise RunError("the ann subset is empty: raise data.ann_percent")
-    plans = [(e.goal, [s.plan_text or "" for s in e.subtasks]) for e in annotated]
+    plans = [(e.goal, [s.plan_text or "" for s in e.subtasks]) for e in _annotated(run)]
     describer = RetrievalDescriber.build(cfg.describer, plans)
     attach_environment(describer, cfg, run.spaces.observation)
     _check_lexicon(describer, cfg)
@@ -908,6 +905,14 @@ def retrieval_describer(run: Run) -> RetrievalDescriber:
         write_unoptimised_stage(run.folder, "describer", describer)
     distributed.barrier(run.ctx)
     return describer.eval()
+
+
+def _annotated(run: Run) -> list[Episode]:
+    """The ann subset a describer learns from (a RunError where it is empty)."""
+    annotated = run.split.annotated(run.train)
+    if not annotated:
+        raise RunError("the ann subset is empty: raise data.ann_percent")
+    return annotated
 
 
 def _check_lexicon(describer: InstructionWriter, cfg: Config) -> None:
@@ -922,9 +927,7 @@ def _check_lexicon(describer: InstructionWriter, cfg: Config) -> None:
 def describer_job(run: Run) -> StageJob:
     """The T5 describer, its token cross-entropy and the plans of the ann subset."""
     cfg = run.config
-    annotated = run.split.annotated(run.train)
-    if not annotated:
-        raise RunError("the ann subset is empty: raise data.ann_percent")
+    annotated = _annotated(run)
     seed_initialisation(run, "describer")
     describer = Describer.build(cfg.describer, run.tokenizer)
     attach_environment(describer, cfg, run.spaces.observation)

@@ -179,12 +179,18 @@ def write_unoptimised_stage(run_dir: Path, stage: str, model: torch.nn.Module) -
     folder = stage_dir(run_dir, stage)
     folder.mkdir(parents=True, exist_ok=True)
     result = TrainResult(stage, 0, 0, math.nan, [], folder / WEIGHTS)
+    _save_finished(model, result, {})
+    return result
+
+
+def _save_finished(model: torch.nn.Module, result: TrainResult, extra: Mapping[str, Any]) -> None:
+    """Write ``result``'s weights and the ``done.json`` beside them (with ``extra`` and the
+    weights' hash)."""
     checkpoint.save_weights(model, result.weights_path)
-    record: dict[str, Any] = {**asdict(result), "weights": WEIGHTS}
+    record: dict[str, Any] = {**asdict(result), "weights": WEIGHTS, **extra}
     del record["weights_path"]
     record["sha256"] = checkpoint.file_sha256(result.weights_path)
-    checkpoint.write_json(folder / DONE, record)
-    return result
+    checkpoint.write_json(result.weights_path.parent / DONE, record)
 
 
 def weights_problem(run_dir: Path, stage: str) -> str | None:
@@ -712,16 +718,13 @@ def _finish(self: _StageRun) -> TrainResult:
         weights_path=self.folder / WEIGHTS,
     )
     if self.ctx.is_main:
-        checkpoint.save_weights(self.model, result.weights_path)
-        record = asdict(result)
-        record["weights"] = WEIGHTS
-        del record["weights_path"]
-        record["optim"] = self.optim.model_dump(mode="json")
-        record["trainer"] = self.job.trainer.model_dump(mode="json")
-        record["seed"] = self.job.seed
-        record["world_size"] = self.ctx.world_size
-        record["sha256"] = checkpoint.file_sha256(result.weights_path)
-        checkpoint.write_json(self.folder / DONE, record)
+        extra = {
+            "optim": self.optim.model_dump(mode="json"),
+            "trainer": self.job.trainer.model_dump(mode="json"),
+            "seed": self.job.seed,
+            "world_size": self.ctx.world_size,
+        }
+        _save_finished(self.model, result, extra)
         (self.folder / CHECKPOINT).unlink(missing_ok=True)
     return result
 
