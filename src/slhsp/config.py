@@ -199,9 +199,9 @@ class DescriberConfig(StageConfig):
         0.2, ge=0, le=1, description="grounded: extra examples that retry a failed instruction"
     )
     # not in the paper: the goal's objects become placeholders in its input and output, filled
-    # back with the goal's words (slhsp.envs.lexicon; ALFRED only)
+    # back with the goal's words (slhsp.envs.lexicon; ALFRED and BabyAI)
     delexicalize: bool = Field(
-        False, description="read and write the goal's objects as placeholders (ALFRED)"
+        False, description="read and write the goal's objects as placeholders (ALFRED, BabyAI)"
     )
 
     @model_validator(mode="after")

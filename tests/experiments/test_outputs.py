@@ -156,7 +156,10 @@ def test_demo_table_and_plots(tmp_path: Path) -> None:
     setup = Setup(env="babyai", preset="demo", seeds=1, out=tmp_path, workers=1, root_dir=tmp_path)
     header, rows = demo_table(setup)
     assert header[0] == "model" and "v_exact" in header and "PLW" in header
-    assert [r[0] for r in rows] == ["SLHSP (10 %)", "SLHSP (100 %)", "pseudo-label (10 %)"]
+    assert [r[0] for r in rows] == [
+        "SLHSP (10 %)", "SLHSP (100 %)", "pseudo-label (10 %)",
+        "SLHSP (10 %), retrieval describer",
+    ]  # fmt: skip
     assert rows[1][1] == "60.0"  # slhsp, ann 100, seed 0: offline v_exact
     names = {p.name for p in write_demo(setup, tmp_path, print)}
     assert {"demo.csv", "demo.md", "demo-exact.png", "demo-online.png", "demo-tsne.png"} <= names

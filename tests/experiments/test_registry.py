@@ -30,12 +30,19 @@ def test_run_names_are_stable_and_readable() -> None:
     assert RunSpec("slhsp", 10, 5, 3).overrides() == [
         "method=slhsp", "seed=3", "data.seg_percent=10", "data.ann_percent=5",
     ]  # fmt: skip
+    variant = RunSpec("slhsp", 10, 10, 0, "retrieval")
+    assert variant.name == "slhsp-seg10-ann10-s0-retrieval"
+    assert variant.overrides()[-2:] == ["describer.kind=retrieval", "describer.delexicalize=true"]
+    assert variant.setting != RunSpec("slhsp", 10, 10, 0).setting
 
 
 def test_setting_labels() -> None:
     assert setting_label("slhsp", 10, 10) == "SLHSP (10 %)"
     assert setting_label("pseudo_label", 10, 10, nav="pose") == "pseudo-label + nav pose (10 %)"
     assert setting_label("slhsp", 10, 1) == "SLHSP (10 % seg + 1 % ann)"
+    assert setting_label("slhsp", 10, 10, variant="retrieval") == (
+        "SLHSP (10 %), retrieval describer"
+    )
 
 
 @pytest.mark.parametrize(
@@ -44,6 +51,7 @@ def test_setting_labels() -> None:
         (("nope", 10, 10), "unknown method"),
         (("slhsp", 0, 10), "seg must be"),
         (("slhsp", 10, 101), "ann must be"),
+        (("slhsp", 10, 10, 0, "nope"), "unknown variant"),
     ],
 )
 def test_bad_runs_are_refused(arguments: tuple, message: str) -> None:
@@ -150,10 +158,16 @@ def test_parts_read_fewer_networks_than_they_train() -> None:
 
 def test_demo_runs() -> None:
     runs = {e.run.name for e in DEMO.evaluations("babyai", [0])}
-    assert runs == {"slhsp-seg10-ann10-s0", "slhsp-seg100-ann100-s0", "pseudo_label-seg10-ann10-s0"}
+    assert runs == {
+        "slhsp-seg10-ann10-s0", "slhsp-seg100-ann100-s0", "pseudo_label-seg10-ann10-s0",
+        "slhsp-seg10-ann10-s0-retrieval",
+    }  # fmt: skip
     parts = {(e.run.name, e.part) for e in DEMO.evaluations("babyai", [0])}
     assert ("slhsp-seg10-ann10-s0", "tsne") in parts
-    assert len(parts) == 10
+    assert len(parts) == 13
+    # the variant's run comes after the run it shares its low level with
+    names = list(dict.fromkeys(e.run.name for e in DEMO.evaluations("babyai", [0])))
+    assert names.index("slhsp-seg10-ann10-s0") < names.index("slhsp-seg10-ann10-s0-retrieval")
 
 
 def test_unknown_experiment() -> None:

@@ -2,7 +2,9 @@
 
 It generates MiniBossLevel bot demonstrations (``DEMO_DATA``, no download), trains SLHSP with
 10 % and with 100 % annotations and the pseudo-label baseline with 10 % (preset ``demo``, sized to
-run in well under 15 minutes on 2 CPU cores), evaluates each offline (``v_exact``) and online
+run in well under 15 minutes on 2 CPU cores), and SLHSP at 10 % with the retrieval describer of
+``cpu-retrieval`` (the variant ``retrieval``: the low level is the 10 % run's, only the
+describer is built anew, in seconds), evaluates each offline (``v_exact``) and online
 (``v_task`` with PLW, ``v_subtask``) on the valid split, and writes into the output folder:
 
 - ``demo.md`` / ``demo.csv``: the comparison table (also printed);
@@ -35,11 +37,14 @@ DEMO_PRESET = "demo"
 DEMO_DATA = BabyAIData(
     level="MiniBossLevel", train_episodes=1000, valid_episodes=100, train_seed=0, valid_seed=1
 )
-DEMO_ROWS: tuple[tuple[str, float, float], ...] = (
-    ("slhsp", 10, 10),
-    ("slhsp", 100, 100),
-    ("pseudo_label", 10, 10),
+DEMO_ROWS: tuple[tuple[str, float, float, str], ...] = (
+    ("slhsp", 10, 10, ""),
+    ("slhsp", 100, 100, ""),
+    ("pseudo_label", 10, 10, ""),
+    ("slhsp", 10, 10, "retrieval"),
 )
+"""(method, seg %, ann %, variant) of each row, in training order: a variant's run follows the
+run whose stages it shares."""
 SPLIT = "valid"
 COLUMNS = (
     ("offline", "v_exact", "v_exact"),
@@ -68,9 +73,9 @@ def demo_setup(out: Path, workers: int | None = None, progress: bool = True) -> 
 def demo_evaluations(env: str, seeds: Sequence[int]) -> list[EvalSpec]:
     """Offline, subtask and task evaluations of each demo run, and the t-SNE samples."""
     evaluations = [
-        EvalSpec(RunSpec(method, seg, ann, seed), SPLIT, part)
+        EvalSpec(RunSpec(method, seg, ann, seed, variant), SPLIT, part)
         for seed in seeds
-        for method, seg, ann in DEMO_ROWS
+        for method, seg, ann, variant in DEMO_ROWS
         for part in ("offline", "subtasks", "tasks")
     ]
     return [*evaluations, EvalSpec(RunSpec("slhsp", 10, 10, seeds[0]), SPLIT, "tsne")]
@@ -80,9 +85,9 @@ def demo_table(setup: Setup) -> tuple[list[str], list[list[str]]]:
     """The comparison table: one row per demo run, the figures of ``COLUMNS`` (in %)."""
     results = Results(setup)
     rows = []
-    for method, seg, ann in DEMO_ROWS:
-        run = RunSpec(method, seg, ann, setup.seed_list[0])
-        cells = [setting_label(method, seg, ann)]
+    for method, seg, ann, variant in DEMO_ROWS:
+        run = RunSpec(method, seg, ann, setup.seed_list[0], variant)
+        cells = [setting_label(method, seg, ann, variant=variant)]
         for part, key, _ in COLUMNS:
             cells.append(number(results.value(EvalSpec(run, SPLIT, part), key)))
         rows.append(cells)
@@ -112,10 +117,9 @@ def write_demo(setup: Setup, folder: Path, log: Log) -> list[Path]:
     seed = setup.seed_list[0]
 
     def stat(method: str, x: float, part: str, key: str) -> tuple[float, float]:
-        value = results.value(EvalSpec(RunSpec(method, x, x, seed), SPLIT, part), key)
-        return (float("nan") if value is None else value, 0.0)
+        return _value(results, RunSpec(method, x, x, seed), part, key)
 
-    fractions = sorted({ann for _, _, ann in DEMO_ROWS})
+    fractions = sorted({ann for _, _, ann, variant in DEMO_ROWS if not variant})
     curves = {
         name: [stat(method, x, "offline", "v_exact") for x in fractions]
         for method, name in (("slhsp", "SLHSP"), ("pseudo_label", "pseudo-label"))
@@ -125,8 +129,10 @@ def write_demo(setup: Setup, folder: Path, log: Log) -> list[Path]:
                         "demo: offline v_exact against annotation (BabyAI, seed 0)", "v_exact (%)")
     )  # fmt: skip
     series = {
-        setting_label(m, s, a): [stat(m, a, part, key) for part, key, _ in COLUMNS]
-        for m, s, a in DEMO_ROWS
+        setting_label(m, s, a, variant=v): [
+            _value(results, RunSpec(m, s, a, seed, v), part, key) for part, key, _ in COLUMNS
+        ]
+        for m, s, a, v in DEMO_ROWS
     }
     files.append(
         grouped_bars([title for _, _, title in COLUMNS], series, folder / "demo-online.png",
@@ -136,16 +142,23 @@ def write_demo(setup: Setup, folder: Path, log: Log) -> list[Path]:
     if tsne is not None:
         title = f"demo: skills of SLHSP (10 %) on BabyAI {SPLIT}"
         files += write_tsne_files(tsne, folder, "demo-tsne", title)
-    for method, seg, ann in DEMO_ROWS:
-        run_dir = setup.run_dir(RunSpec(method, seg, ann, seed))
+    for method, seg, ann, variant in DEMO_ROWS:
+        run_dir = setup.run_dir(RunSpec(method, seg, ann, seed, variant))
         if any(run_dir.glob("*/log.csv")):
             files.append(plot_curves(run_dir, folder / f"curves-{run_dir.name}.png"))
     return files
 
 
+def _value(results: Results, run: RunSpec, part: str, key: str) -> tuple[float, float]:
+    """One figure of one demo run as (value, spread 0); NaN where it is missing."""
+    value = results.value(EvalSpec(run, SPLIT, part), key)
+    return (float("nan") if value is None else value, 0.0)
+
+
 DEMO = Experiment(
     "demo",
-    "BabyAI end to end: SLHSP 10 % and 100 %, pseudo-label 10 %, offline and online",
+    "BabyAI end to end: SLHSP 10 % and 100 %, pseudo-label 10 %, SLHSP 10 % with the retrieval "
+    "describer, offline and online",
     demo_evaluations,
     write_demo,
 )

@@ -1,7 +1,8 @@
 """The run registry: which trained runs and which evaluations each experiment needs.
 
 A run is one method trained with one annotation setting and one seed (:class:`RunSpec`); its
-folder name ``<method>-seg<S>-ann<A>-s<seed>`` is the same in every experiment, so table2,
+folder name ``<method>-seg<S>-ann<A>-s<seed>`` (``-<variant>`` added for a run of one of
+:data:`VARIANTS`) is the same in every experiment, so table2,
 table3 and fig4 share the runs they have in common. An evaluation (:class:`EvalSpec`) is one
 part of one run on one split:
 
@@ -36,19 +37,34 @@ def percent_text(value: float) -> str:
     return f"{value:g}"
 
 
+VARIANTS: dict[str, tuple[tuple[str, ...], str]] = {
+    "retrieval": (
+        ("describer.kind=retrieval", "describer.delexicalize=true"),
+        "retrieval describer",
+    ),
+}
+"""Named changes of the preset a run can carry: variant -> (its ``key=value`` overrides, how a
+table row names it). The run folder's name ends with ``-<variant>``; its stages that read none
+of the changed settings are shared with the run without it (:mod:`slhsp.experiments.sharing`)."""
+
+
 @dataclass(frozen=True, order=True)
 class RunSpec:
-    """One method trained with seg % / ann % of the train trajectories and one seed."""
+    """One method trained with seg % / ann % of the train trajectories and one seed, from the
+    preset or from one of its :data:`VARIANTS`."""
 
     method: str
     seg: float
     ann: float
     seed: int = 0
+    variant: str = ""
 
     def __post_init__(self) -> None:
         names = method_names()
         if self.method not in names:
             raise ValueError(f"unknown method {self.method!r}; methods: {', '.join(names)}")
+        if self.variant and self.variant not in VARIANTS:
+            raise ValueError(f"unknown variant {self.variant!r}; variants: {', '.join(VARIANTS)}")
         for name, value in (("seg", self.seg), ("ann", self.ann)):
             if not 0 < value <= 100:
                 raise ValueError(f"{name} must be a percentage in (0, 100], got {value}")
@@ -56,12 +72,13 @@ class RunSpec:
     @property
     def name(self) -> str:
         """The run folder's name, shared by every experiment."""
-        return f"{self.method}-seg{percent_text(self.seg)}-ann{percent_text(self.ann)}-s{self.seed}"
+        name = f"{self.method}-seg{percent_text(self.seg)}-ann{percent_text(self.ann)}-s{self.seed}"
+        return f"{name}-{self.variant}" if self.variant else name
 
     @property
-    def setting(self) -> tuple[str, float, float]:
-        """(method, seg, ann): what the seeds of one table row share."""
-        return (self.method, self.seg, self.ann)
+    def setting(self) -> tuple[str, float, float, str]:
+        """(method, seg, ann, variant): what the seeds of one table row share."""
+        return (self.method, self.seg, self.ann, self.variant)
 
     def overrides(self) -> list[str]:
         """The ``key=value`` overrides that make this run from a preset."""
@@ -70,16 +87,19 @@ class RunSpec:
             f"seed={self.seed}",
             f"data.seg_percent={self.seg:g}",
             f"data.ann_percent={self.ann:g}",
+            *(VARIANTS[self.variant][0] if self.variant else ()),
         ]
 
 
-def setting_label(method: str, seg: float, ann: float, nav: str = "") -> str:
+def setting_label(method: str, seg: float, ann: float, nav: str = "", variant: str = "") -> str:
     """A table row's name: "SLHSP (10 %)", "SLHSP + nav pose (10 %)", "SLHSP (10 % seg + 1 %
-    ann)"."""
+    ann)", "SLHSP (10 %), retrieval describer"."""
     name = display_name(method) + (f" + nav {nav}" if nav else "")
     if seg == ann:
-        return f"{name} ({percent_text(ann)} %)"
-    return f"{name} ({percent_text(seg)} % seg + {percent_text(ann)} % ann)"
+        label = f"{name} ({percent_text(ann)} %)"
+    else:
+        label = f"{name} ({percent_text(seg)} % seg + {percent_text(ann)} % ann)"
+    return f"{label}, {VARIANTS[variant][1]}" if variant else label
 
 
 @dataclass(frozen=True, order=True)

@@ -920,7 +920,7 @@ def _check_lexicon(describer: InstructionWriter, cfg: Config) -> None:
     if cfg.describer.delexicalize and describer.lexicon is None:
         raise RunError(
             f"describer.delexicalize: environment {cfg.data.env!r} has no lexicon of the "
-            "objects its goals name (alfred has one); set describer.delexicalize=false"
+            "objects its goals name (alfred and babyai have one); set describer.delexicalize=false"
         )
 
 

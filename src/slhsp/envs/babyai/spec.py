@@ -82,6 +82,7 @@ def _render(*args: Any) -> None:
 
 def _spec() -> EnvSpec:
     from slhsp.envs.babyai.env import ACTION_SPACE
+    from slhsp.envs.babyai.lexicon import LEXICON
     from slhsp.envs.babyai.observation import OBSERVATION_SPEC, read_observation
 
     return EnvSpec(
@@ -98,6 +99,7 @@ def _spec() -> EnvSpec:
         data_settings=BabyAIData().settings(),
         render=_render,
         read_observation=read_observation,
+        lexicon=LEXICON,
     )
 
 
