@@ -261,6 +261,14 @@ class AgentConfig(_Section):
     arguments_in_view: bool = Field(
         True, description="interactions act only on object classes the observation shows"
     )
+    # not in the paper: with a navigator (+nav), a "Go to" whose object the navigator finds
+    # nowhere in the scene (navigator_refused "absent") is not handed to the policy; the
+    # describer writes another instruction in its place (never that text), at most
+    # 3 times in a row (evaluation.supervision.MAX_REPLANS). The navigator reads the scene
+    # already; the describer learns only that the step cannot be done
+    replan_absent: bool = Field(
+        False, description="+nav: the describer rewrites a Go to of an object the scene lacks"
+    )
 
 
 class Config(_Section):

@@ -130,3 +130,24 @@ def test_pseudo_labels_name_the_unannotated_trajectories_and_real_labels_are_kep
     labeler = _metrics(folder)["labeler"]["valid"]
     assert 0.0 <= labeler["exact_match"] <= 1.0 and labeler["segments"] > 0
     assert _metrics(folder)["labels"]["episodes"] == len(records)
+
+
+def test_pseudo_labels_cover_renavigated_trajectories_too(
+    synthetic_baselines: dict[str, Path], tmp_path: Path
+) -> None:
+    from slhsp.data.store import save_episodes
+    from tests.training.fixtures import renavigated_copies
+
+    store = save_episodes(tmp_path / "renav.npz", renavigated_copies(SYNTHETIC_TRAIN, keep=2))
+    overrides = [*SYNTHETIC_OVERRIDES, f"data.renavigated={store}", "describer.kind=retrieval"]
+    config = baseline_config("pseudo_label", overrides)
+    folder = tmp_path / "run"
+    shutil.copytree(synthetic_baselines["pseudo_label"] / "separator", folder / "separator")
+    data = {"train": SYNTHETIC_TRAIN, "valid": {"valid": SYNTHETIC_VALID}, "spaces": SPACES}
+    train_quietly(config, folder, **data)
+    records = json.loads((folder / PSEUDO_LABELS).read_text())["episodes"]
+    # a renavigated copy is labelled exactly when its expert trajectory is outside the ann subset
+    renavigated = sorted(key.removesuffix("+scene") for key in records if key.endswith("+scene"))
+    assert renavigated and renavigated == sorted(k for k in records if not k.endswith("+scene"))
+    labels = _metrics(folder)["labels"]
+    assert labels["episodes"] == len(records) and labels["segments_that_are_true_subtasks"] >= 0

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -23,6 +24,7 @@ from slhsp.evaluation.supervision import (
     EXPERT_DONE,
     NAVIGATOR,
     PLAN_ENDED,
+    REPLANNED,
     SUBTASK_FAILED,
     SUCCESS,
     Oracles,
@@ -89,6 +91,69 @@ def test_an_unforced_step_ends_the_ceiling_episode_and_the_verdict_names_the_sub
     }
     assert summary["navigator_refused"] == {"absent": 1}
     assert summary["first_failed_subgoal_pose_free"] == {"PutObject": 1}
+
+
+class ReplanningPolicy(NoPolicy):
+    """NoPolicy whose "describer" writes ``instead`` in place of a refused Go to."""
+
+    def __init__(self, instead: list[str]) -> None:
+        super().__init__(ACTION_SPACE)
+        self.instead, self.asked = instead, []
+
+    def replan(self, state: Any, i: int, refused: str, tried: tuple[str, ...] = ()) -> str | None:
+        self.asked.append((refused, tuple(tried)))
+        if not self.instead:
+            return None
+        text = self.instead.pop(0)
+        done = len(state.plans[i])
+        state.plans[i][-1] = state.instructions[i] = state.planned[i][done - 1] = text
+        return text
+
+
+def _lost_last_go_to(episode: Episode) -> Episode:
+    """The toy episode whose last Go to names a class the scene lacks and whose last
+    instruction names nothing (so the navigator finds nothing to go to)."""
+    last = len(episode.subtasks) - 1
+    return replace(episode, subtasks=tuple(
+        replace(s, template="Go to the toilet") if j == last - 1
+        else replace(s, instruction="Finish.") if j == last else s
+        for j, s in enumerate(episode.subtasks)))  # fmt: skip
+
+
+def test_a_go_to_of_an_absent_class_is_replanned_and_the_record_says_so(
+    toy: tuple[Path, Episode, SceneLibrary],
+) -> None:
+    _, episode, library = toy
+    policy = ReplanningPolicy(["Go to the bathtub", "Go to the microwave"])
+    lost = _lost_last_go_to(episode)
+    [outcome] = run_tasks(policy, AlfredEnv.many(1, library), [lost], navigate=True, oracles=ALL)
+    toilet, bathtub, microwave = outcome.records[-4:-1]
+    assert (toilet["text"], toilet["end"], toilet["navigator_refused"]) == (
+        "Go to the toilet", REPLANNED, "absent"
+    )  # fmt: skip
+    assert toilet["steps"] == 0 and bathtub["end"] == REPLANNED and bathtub["steps"] == 0
+    assert microwave["text"] == "Go to the microwave" and microwave["executor"] == NAVIGATOR
+    assert outcome.instructions[-2] == "Go to the microwave"  # the plan holds what was followed
+    # the second refusal is asked with both refused texts, so that neither comes back
+    assert policy.asked == [
+        ("Go to the toilet", ("Go to the toilet",)),
+        ("Go to the bathtub", ("Go to the toilet", "Go to the bathtub")),
+    ]
+    summary = failure_summary([outcome])
+    assert summary["replanned"] == 2 and summary["navigator_refused"] == {}
+
+
+def test_a_refused_go_to_stays_with_the_policy_when_nothing_replaces_it(
+    toy: tuple[Path, Episode, SceneLibrary],
+) -> None:
+    _, episode, library = toy
+    policy = ReplanningPolicy([])
+    lost = _lost_last_go_to(episode)
+    [outcome] = run_tasks(policy, AlfredEnv.many(1, library), [lost], navigate=True, oracles=ALL)
+    refused = outcome.records[-1]  # the policy takes it (NoPolicy: the episode ends)
+    assert refused["navigator_refused"] == "absent" and refused["executor"] == "policy"
+    assert refused["end"] != REPLANNED and len(policy.asked) == 1
+    assert failure_summary([outcome])["navigator_refused"] == {"absent": 1}
 
 
 def test_a_refusal_tells_an_absent_class_from_an_unreachable_one(

@@ -75,6 +75,10 @@ def test_a_text_to_avoid_is_never_written() -> None:
     first = describer.next_instructions([goal], [["pick up the apple"]])[0]
     other = describer.next_instructions([goal], [["pick up the apple"]], avoid=[first])[0]
     assert first == "heat the apple" and other not in (first, None)
+    # the one nearest neighbour that agrees writes it: the nearest that goes on otherwise does
+    nearest = _describer(neighbours=1)
+    (instead,) = nearest.next_instructions([goal], [["pick up the apple"]], avoid=[first])
+    assert instead not in (first, None)
 
 
 def test_a_plan_whose_objects_the_goal_does_not_name_is_not_used() -> None:

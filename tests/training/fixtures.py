@@ -88,3 +88,34 @@ def synthetic_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
         valid={"valid": synthetic_episodes(12, seed=1)}, spaces=Spaces(SPEC, SPACE),
     )  # fmt: skip
     return out
+
+
+def renavigated_copies(episodes: list, keep: int) -> list:
+    """Stand-ins for renavigated trajectories: the first ``keep`` steps of each subtask."""
+    from dataclasses import replace
+
+    from slhsp.data.episode import Subtask
+
+    copies = []
+    for episode in episodes:
+        rows: list[int] = []
+        subtasks = []
+        for s in episode.subtasks:
+            steps = list(range(s.start, s.end + 1))[-keep:]
+            subtasks.append(
+                Subtask(len(rows), len(rows) + len(steps) - 1, s.kind, s.instruction, s.template)
+            )
+            rows += steps
+        copies.append(
+            replace(
+                episode,
+                episode_id=episode.episode_id + "+scene",
+                trajectory_id=episode.trajectory_id + "+scene",
+                observations=episode.observations[rows],
+                actions=episode.actions[rows],
+                action_args=episode.action_args[rows],
+                subtasks=tuple(subtasks),
+                info={**episode.info, "source_trajectory": episode.trajectory_id},
+            )
+        )
+    return copies

@@ -125,43 +125,12 @@ def test_hindsight_separator_segments_d_and_leaves_the_online_head(tmp_path: Pat
     assert len(segments) == len({e.trajectory_id for e in TRAIN})
 
 
-def _renavigated_copies(episodes: list, keep: int) -> list:
-    """Stand-ins for renavigated trajectories: the first ``keep`` steps of each subtask."""
-    from dataclasses import replace
-
-    from slhsp.data.episode import Subtask
-
-    copies = []
-    for episode in episodes:
-        rows: list[int] = []
-        subtasks = []
-        for s in episode.subtasks:
-            steps = list(range(s.start, s.end + 1))[-keep:]
-            subtasks.append(
-                Subtask(len(rows), len(rows) + len(steps) - 1, s.kind, s.instruction, s.template)
-            )
-            rows += steps
-        copies.append(
-            replace(
-                episode,
-                episode_id=episode.episode_id + "+scene",
-                trajectory_id=episode.trajectory_id + "+scene",
-                observations=episode.observations[rows],
-                actions=episode.actions[rows],
-                action_args=episode.action_args[rows],
-                subtasks=tuple(subtasks),
-                info={**episode.info, "source_trajectory": episode.trajectory_id},
-            )
-        )
-    return copies
-
-
 def test_renavigated_trajectories_feed_segmentation_skills_and_prior(
     synthetic_run: Path, tmp_path: Path
 ) -> None:
     from slhsp.data.store import save_episodes
 
-    store = save_episodes(tmp_path / "renav.npz", _renavigated_copies(TRAIN, keep=2))
+    store = save_episodes(tmp_path / "renav.npz", fixtures.renavigated_copies(TRAIN, keep=2))
     out = tmp_path / "run"
     config = load_config("tiny", [*SYNTHETIC_OVERRIDES, f"data.renavigated={store}"])
     reused = reuse_stages(synthetic_run, out, config, SLHSP)
@@ -186,7 +155,7 @@ def test_renavigated_store_of_other_trajectories_is_refused(tmp_path: Path) -> N
 
     foreign = [
         replace(e, info={**e.info, "source_trajectory": "elsewhere/" + e.trajectory_id})
-        for e in _renavigated_copies(TRAIN[:2], keep=2)
+        for e in fixtures.renavigated_copies(TRAIN[:2], keep=2)
     ]
     store = save_episodes(tmp_path / "renav.npz", foreign)
     config = load_config("tiny", [*SYNTHETIC_OVERRIDES, f"data.renavigated={store}"])
@@ -211,3 +180,26 @@ def test_retrieval_describer_is_a_stage_without_optimisation_and_plans_online(
     episodes = VALID["valid"]
     results = run_tasks(agent, [SyntheticEnv() for _ in episodes], episodes)
     assert all(r.instructions for r in results)
+
+
+def test_replanning_puts_another_instruction_in_place_of_a_refused_one(
+    synthetic_run: Path, tmp_path: Path
+) -> None:
+    from slhsp.config import AgentConfig
+
+    run = retrained(synthetic_run, tmp_path / "run", "describer", "describer.kind=retrieval")
+    episodes = VALID["valid"][:1]
+    off = HierarchicalAgent.load(run)
+    state = off.start([e.goal for e in episodes])
+    off.plan(state)
+    first = state.instructions[0]
+    assert first is not None and off.replan(state, 0, first) is None  # agent.replan_absent off
+    agent = HierarchicalAgent.load(run, config=AgentConfig(replan_absent=True))
+    state = agent.start([e.goal for e in episodes])
+    agent.plan(state)
+    assert agent.replan(state, 0, "not the current instruction") is None
+    new = agent.replan(state, 0, first)
+    assert new is not None and new != first
+    assert state.instructions[0] == new and state.plans[0] == [new]
+    assert state.planned[0][0] == new  # the plan ahead is written again from it
+    assert agent.replan(state, 0, new, tried=(first, new)) != first

@@ -77,6 +77,16 @@ class DescriberPlanner:
             )
         return self.describer.next_instructions(list(goals), [list(p) for p in plans])
 
+    def instead(
+        self, goal: str, plan: Sequence[str], avoid: str, grounding: Grounding | None = None
+    ) -> str | None:
+        """The describer's next instruction after ``plan`` other than ``avoid`` (None: none)."""
+        groundings = [grounding] if self.grounded and grounding is not None else None
+        (text,) = self.describer.next_instructions(
+            [goal], [list(plan)], groundings=groundings, avoid=[avoid]
+        )
+        return text
+
 
 class GoalPlanner:
     """A flat policy's "plan": the goal is its one instruction, for the whole episode."""

@@ -75,6 +75,7 @@ from slhsp.training.stages import (
     StageJob,
     describer_stage,
     finished,
+    in_ann_subset,
     prepare_run,
     record_stage,
     renavigated_annotated,
@@ -331,7 +332,7 @@ def labels_stage(run: Run) -> None:
         if not path.is_file():
             raise RunError(f"{path}: missing; the labels stage needs the segment stage")
         ends = read_json(path)["ends"]
-        episodes = [e for e in unannotated_set(run) if e.trajectory_id not in run.split.ann]
+        episodes = [e for e in unannotated_set(run) if not in_ann_subset(run, e)]
         spans = {e.episode_id: _spans(ends, e, path) for e in episodes}
         examples = [
             segment_example(e, start, end, run.text_ids(e.goal))
@@ -362,7 +363,7 @@ def _spans(ends: dict[str, list[int]], episode: Episode, path: Path) -> list[tup
 def pseudo_label_metrics(run: Run, records: dict[str, dict[str, list]]) -> dict[str, Any]:
     """Counts, and (a diagnostic the method never sees) how often a pseudo-labelled segment
     is a true subtask and then carries its true plan text."""
-    truth = {e.episode_id: e for e in run.train}
+    truth = {e.episode_id: e for e in [*run.train, *run.renavigated]}
     matching = right = segments = 0
     for episode_id, record in records.items():
         true = {(s.start, s.end): s for s in truth[episode_id].subtasks}
@@ -393,7 +394,7 @@ def pseudo_episodes(run: Run) -> list[Episode]:
     episodes = []
     for episode in unannotated_set(run):
         record = records.get(episode.episode_id)
-        if record is None or episode.trajectory_id in run.split.ann:
+        if record is None or in_ann_subset(run, episode):
             continue
         kinds = [PSEUDO_KIND] * len(record["ends"])
         subtasks = subtasks_from_ends(record["ends"], kinds, record["labels"])

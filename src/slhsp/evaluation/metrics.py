@@ -25,6 +25,8 @@ from collections import defaultdict
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
+from slhsp.evaluation.supervision import REPLANNED
+
 
 @dataclass(frozen=True)
 class TaskOutcome:
@@ -103,16 +105,20 @@ def failure_summary(outcomes: Sequence[TaskOutcome]) -> dict[str, dict]:
     failed episode's first failed instruction stopped (overall and per task type), the first
     interaction subgoal the pose-free index never passed (``first_failed_subgoal_pose_free``:
     which interaction failed, where a navigator stood elsewhere than the expert), and how many
-    navigation instructions the navigator refused, per reason (the policy executed them)."""
+    navigation instructions the navigator refused, per reason (the policy executed them), and
+    how many of those the describer replaced instead (``replanned``, ``agent.replan_absent``)."""
     verdicts: dict[str, int] = defaultdict(int)
     first: dict[str, int] = defaultdict(int)
     pose_free: dict[str, int] = defaultdict(int)
     by_type: dict[str, dict[str, int]] = defaultdict(lambda: defaultdict(int))
     refused: dict[str, int] = defaultdict(int)
+    replanned = 0
     for outcome in outcomes:
         verdicts[outcome.verdict or "unknown"] += 1
         for record in outcome.records:
-            if record.get("navigator_refused"):
+            if record.get("end") == REPLANNED:
+                replanned += 1
+            elif record.get("navigator_refused"):
                 refused[record["navigator_refused"]] += 1
         if outcome.success or not outcome.failed_subgoal:
             continue
@@ -128,6 +134,7 @@ def failure_summary(outcomes: Sequence[TaskOutcome]) -> dict[str, dict]:
         },
         "first_failed_subgoal_pose_free": dict(sorted(pose_free.items())),
         "navigator_refused": dict(sorted(refused.items())),
+        "replanned": replanned,
     }
 
 

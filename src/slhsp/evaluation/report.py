@@ -168,6 +168,11 @@ def _task_lines(section: Mapping[str, Any], nav: bool) -> list[str]:
             lines.append(
                 f"navigation instructions the navigator refused (the policy took them): {refused}"
             )
+        if failures.get("replanned"):
+            lines.append(
+                "refused navigation instructions the describer replaced "
+                f"(agent.replan_absent): {failures['replanned']}"
+            )
     lines += [_timing(section), ""]
     return lines
 

@@ -54,6 +54,13 @@ POLICY, NAVIGATOR, EXPERT = "policy", "navigator", "expert"
 """Who executed an instruction."""
 SEPARATOR, STEP_LIMIT = "separator", "max_subtask_steps"
 ARRIVED, EXPERT_DONE, CHECK_MET = "navigator_arrived", "expert_done", "check_met"
+REPLANNED = "replanned"
+"""The end of a Go to the navigator refused, which the describer replaced
+(``agent.replan_absent``)."""
+ABSENT = "absent"
+"""The navigator's refusal when nothing the instruction names is in the scene."""
+MAX_REPLANS = 3
+"""Instructions written in place of refused ones in a row, at most."""
 EPISODE_END = "episode:"
 """Prefix of an instruction's end when the episode ended during it (``episode:max_steps``)."""
 SUCCESS, SUBTASK_FAILED, PLAN_ENDED = "success", "subtask_failed", "plan_ended"
@@ -136,6 +143,7 @@ class _Track:
     replayed: int = 0  # the manipulation oracle's next expert subtask
     closed: bool = False
     failures: int = 0  # the environment's failed actions when the current instruction began
+    refused: list[str] = field(default_factory=list)  # Go tos replaced in this place, in order
 
 
 class Supervisor:
@@ -311,9 +319,11 @@ class Supervisor:
             causes[i] = ""
         return self.tracks[i].cause or _POLICY_ENDS.get(cause, cause)
 
-    def _start(self, i: int, text: str) -> None:
+    def _start(self, i: int, text: str, replanned: bool = False) -> None:
         """Open instruction ``text``'s record and give it its executor."""
         env, episode, track = self.envs[i], self.episodes[i], self.tracks[i]
+        if not replanned:
+            track.refused = []
         record = InstructionRecord(text, subgoals_before=env.subgoals_completed())
         track.records.append(record)
         track.closed, track.failures = False, env.failures
@@ -325,6 +335,8 @@ class Supervisor:
                 return
             if navigation:
                 record.navigator_refused = env.navigation_refusal(text)
+                if record.navigator_refused == ABSENT and self._replanned(i, text):
+                    return
         if not navigation and self.oracles.manipulation:
             steps = self._expert_steps(i, env, episode)
             if steps is not None:
@@ -336,6 +348,21 @@ class Supervisor:
                 spans = env.subtask_subgoals(episode)
                 assert spans is not None
                 track.boundary = spans[current][1] + 1
+
+    def _replanned(self, i: int, text: str) -> bool:
+        """Whether the policy wrote another instruction in place of the refused ``text``
+        (``agent.replan_absent``); its record ends ``replanned`` and the new one starts."""
+        track = self.tracks[i]
+        replan = getattr(self.policy, "replan", None)
+        if replan is None or len(track.refused) >= MAX_REPLANS:
+            return False
+        track.refused.append(text)
+        new = replan(self.state, i, text, tried=tuple(track.refused))
+        if new is None:
+            return False
+        self._close(i, REPLANNED)
+        self._start(i, new, replanned=True)
+        return True
 
     def _following(self, i: int) -> str | None:
         """The instruction the policy has planned after the current one, if it has."""

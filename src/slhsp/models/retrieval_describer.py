@@ -16,6 +16,9 @@ the plans that agree with the instructions written so far.
 - When no annotated plan agrees with the instructions so far (a forced instruction), the
   plans that contain the last instruction vote for what follows it; when none does, the plan
   ends.
+- A text to avoid (``avoid``: the agent replans a step it could not do,
+  ``agent.replan_absent``) is never written: the neighbours are then the nearest plans that
+  agree and go on otherwise.
 
 Nothing is optimised: the plans (goal and plan texts, as JSON) are the stage's weights, a
 ``uint8`` buffer, so that they are written, hashed and loaded as every other stage's weights.
@@ -143,6 +146,7 @@ class RetrievalDescriber(nn.Module):
         slots, order, similarity = self._ranked(index, goal)
         wanted = tuple(normalize_text(t) for t in done)
         size = len(wanted)
+        skipped = normalize_text(avoid) if avoid is not None else None
         rests: list[tuple[tuple[str, ...], float]] = []
         for row in order:  # the nearest plans that agree with the instructions so far
             steps = index.plans[row]
@@ -151,21 +155,24 @@ class RetrievalDescriber(nn.Module):
                 for step, want in zip(steps, wanted, strict=False)
             ):
                 continue
-            rests.append((self._filled_plan(index, row, slots)[size:], float(similarity[row])))
+            rest = self._filled_plan(index, row, slots)[size:]
+            if rest and rest[0] == skipped:
+                continue  # the neighbours are the nearest plans that go on otherwise
+            rests.append((rest, float(similarity[row])))
             if len(rests) == self.neighbours:
                 break
         if not rests and wanted:  # none agrees: what follows the last instruction
             for row in order:
                 plan = self._filled_plan(index, row, slots)
                 if wanted[-1] in plan:
-                    rests.append((plan[plan.index(wanted[-1]) + 1 :], float(similarity[row])))
+                    rest = plan[plan.index(wanted[-1]) + 1 :]
+                    if rest and rest[0] == skipped:
+                        continue
+                    rests.append((rest, float(similarity[row])))
                     if len(rests) == self.neighbours:
                         break
-        skipped = normalize_text(avoid) if avoid is not None else None
         votes: dict[tuple[str, ...], float] = {}
         for rest, weight in rests:
-            if rest and rest[0] == skipped:
-                continue
             votes[rest] = votes.get(rest, 0.0) + weight
         if not votes:
             return None

@@ -281,6 +281,13 @@ def renavigated_annotated(run: Run) -> list[Episode]:
     return [e for e in run.renavigated if e.info["source_trajectory"] in run.split.ann]
 
 
+def in_ann_subset(run: Run, episode: Episode) -> bool:
+    """Whether ``episode``'s trajectory, or the expert trajectory it renavigates, is in the
+    ann subset."""
+    ann = run.split.ann
+    return episode.trajectory_id in ann or episode.info.get("source_trajectory") in ann
+
+
 def with_absolute_paths(config: Config) -> Config:
     """``config`` with its episode stores as absolute paths (relative ones: from here)."""
     data = config.data
