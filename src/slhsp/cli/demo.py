@@ -20,9 +20,10 @@ def demo(
     workers: int = workers_option("processes"),
     progress: bool = typer.Option(True, "--progress/--no-progress", help="progress bars"),
 ) -> None:
-    """BabyAI end to end: demonstrations, SLHSP (10 % and 100 %) and pseudo-label (10 %).
+    """BabyAI end to end: demonstrations, SLHSP (10 % and 100 %), pseudo-label (10 %).
 
-    Generates MiniBossLevel bot demonstrations (no download), trains the three runs, evaluates
+    Generates MiniBossLevel bot demonstrations (no download), trains the three runs and SLHSP
+    (10 %) with the retrieval describer on the 10 % run's low level, evaluates
     each offline (v_exact) and online (v_subtask, v_task with PLW) on the valid split, prints
     the comparison table and writes it with the plots (training curves, v_exact against
     annotation, t-SNE of skills) into OUT. Running it again reuses what is done.
