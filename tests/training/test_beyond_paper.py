@@ -83,8 +83,10 @@ def test_grounded_describer_trains_and_plans_in_closed_loop(
 
 
 def test_delexicalised_describer_needs_an_environment_with_a_lexicon(
-    synthetic_run: Path, tmp_path: Path
+    synthetic_run: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
+    # ALFRED and BabyAI have one; an environment without one is refused with a clear error
+    monkeypatch.setattr("slhsp.training.run.environment_lexicon", lambda env: None)
     with pytest.raises(RunError, match="no lexicon"):
         retrained(synthetic_run, tmp_path / "run", "describer", "describer.delexicalize=true")
 

@@ -17,7 +17,7 @@ externally driven steps (``act(..., forced_actions=...)``, ``end_subtask``,
 
 from __future__ import annotations
 
-from collections.abc import Collection, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 import torch
@@ -41,6 +41,7 @@ from slhsp.agent.policy import (
     Predictions,
     Prefix,
 )
+from slhsp.agent.replanning import replan_instead
 from slhsp.config import AgentConfig
 from slhsp.data.episode import NO_ARGUMENT, Episode
 from slhsp.envs.base import ActionSpace, ObservationSpec
@@ -332,36 +333,7 @@ class LockstepAgent:
         state.subtask_steps[episode] = 0
         self._condition(state, [episode])
 
-    def replan(
-        self, state: AgentState, episode: int, refused: str, tried: Collection[str] = ()
-    ) -> str | None:
-        """With ``agent.replan_absent``: have the describer write another instruction in
-        place of the current one, ``refused``, not yet acted on, and follow it (the plan ahead
-        is written again from it); the new text, or None (off, no describer, nothing else, or
-        only one of ``tried``: the texts refused before in this place)."""
-        instead = getattr(self.planner, "instead", None)
-        if (
-            not self.config.replan_absent
-            or instead is None
-            or state.low_level
-            or state.done[episode]
-            or state.subtask_steps[episode] != 0
-            or state.instructions[episode] != refused
-        ):
-            return None
-        assert self.planner is not None
-        before = state.plans[episode][:-1]
-        grounding = (
-            state.grounding[episode].current(len(before)) if state.grounding is not None else None
-        )
-        text = instead(state.goals[episode], before, refused, grounding)
-        if text is None or text == refused or text in tried:
-            return None
-        self.force_instruction(state, episode, text)
-        ahead = self.planner.plan_ahead([state.goals[episode]], [state.plans[episode]])
-        if ahead is not None:
-            state.planned[episode] = ahead[0]
-        return text
+    replan = replan_instead  # agent.replan_absent: slhsp.agent.replanning
 
     # ---- offline ----------------------------------------------------------------------------
 
