@@ -12,11 +12,21 @@ An environment that supports this gives a :class:`Lexicon` (``EnvSpec.lexicon``)
 
 from __future__ import annotations
 
+import re
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
 
 PLACEHOLDERS: tuple[str, ...] = ("<o1>", "<o2>", "<o3>", "<o4>")
 """The placeholder tokens, one per object the goal names (in order), at most four."""
+_PLACEHOLDER = re.compile("|".join(re.escape(p) for p in PLACEHOLDERS))
+
+
+def fill_placeholders(text: str, words: Callable[[str], str]) -> str:
+    """``text`` with each placeholder replaced by ``words(placeholder)`` ("" leaves it out),
+    with single spaces and none before punctuation."""
+    filled = _PLACEHOLDER.sub(lambda match: f" {words(match.group())} ", text)
+    return re.sub(r"\s+([.,;:!?])", r"\1", re.sub(r"\s+", " ", filled)).strip()
 
 
 @dataclass(frozen=True)

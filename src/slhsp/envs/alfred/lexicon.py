@@ -15,9 +15,8 @@ import re
 
 from slhsp.envs.alfred.mentions import mention_spans, mentioned_classes
 from slhsp.envs.alfred.objects import HUMAN_NAMES
-from slhsp.envs.lexicon import PLACEHOLDERS, Slot
+from slhsp.envs.lexicon import PLACEHOLDERS, Slot, fill_placeholders
 
-_PLACEHOLDER = re.compile("|".join(re.escape(p) for p in PLACEHOLDERS))
 _NAVIGATION = re.compile(r"\s*go to\b", re.IGNORECASE)
 
 
@@ -54,14 +53,13 @@ class AlfredLexicon:
         by_placeholder = {s.placeholder: s for s in slots}
         class_names = names or _NAVIGATION.match(text) is not None
 
-        def fill(match: re.Match[str]) -> str:
-            slot = by_placeholder.get(match.group())
+        def words(placeholder: str) -> str:
+            slot = by_placeholder.get(placeholder)
             if slot is None:
-                return " "
-            return f" {slot.name if class_names else slot.words} "
+                return ""
+            return slot.name if class_names else slot.words
 
-        filled = _PLACEHOLDER.sub(fill, text)
-        return re.sub(r"\s+([.,;:!?])", r"\1", re.sub(r"\s+", " ", filled)).strip()
+        return fill_placeholders(text, words)
 
     def named(self, text: str) -> tuple[str, ...]:
         """The classes ``text`` names, in order."""

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import re
 
-from slhsp.envs.lexicon import PLACEHOLDERS, Slot
+from slhsp.envs.lexicon import PLACEHOLDERS, Slot, fill_placeholders
 
 COLOURS = ("red", "green", "blue", "purple", "yellow", "grey")
 TYPES = ("ball", "box", "key", "door", "object")
@@ -26,7 +26,6 @@ _DESCRIPTION = re.compile(
     rf"(?:\s+(?:{'|'.join(re.escape(loc) for loc in LOCATIONS)})\b)?",
     re.IGNORECASE,
 )
-_PLACEHOLDER = re.compile("|".join(re.escape(p) for p in PLACEHOLDERS))
 
 
 def _key(description: str) -> str:
@@ -57,8 +56,7 @@ class BabyAILexicon:
         """``text`` with its placeholders filled with the goal's descriptions (a placeholder
         without a slot is left out; ``names`` changes nothing: a description is its name)."""
         by_placeholder = {s.placeholder: s.words for s in slots}
-        filled = _PLACEHOLDER.sub(lambda m: f" {by_placeholder.get(m.group(), '')} ", text)
-        return re.sub(r"\s+([.,;:!?])", r"\1", re.sub(r"\s+", " ", filled)).strip()
+        return fill_placeholders(text, lambda placeholder: by_placeholder.get(placeholder, ""))
 
     def named(self, text: str) -> tuple[str, ...]:
         """The descriptions ``text`` uses, in order."""
