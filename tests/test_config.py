@@ -130,11 +130,15 @@ def test_cpu_scene_is_cpu_plus_with_the_low_level_for_the_scene_navigator() -> N
         assert not config.separator.hindsight and config.data.renavigated == ""
         assert not config.describer.delexicalize
         assert config.describer.kind == "t5"
+        assert not config.describer.affordances and not config.agent.replan_steps
 
 
 def test_cpu_retrieval_is_cpu_scene_with_the_describer_by_retrieval() -> None:
     retrieval, scene = load_config("cpu-retrieval"), load_config("cpu-scene")
     assert retrieval.describer.kind == "retrieval" and scene.describer.kind == "t5"
     assert retrieval.describer.neighbours == 5 and retrieval.describer.delexicalize
+    # since session 22: the affordance rules and replanning every step the room lacks
+    assert retrieval.describer.affordances and retrieval.agent.replan_steps
+    assert not scene.describer.affordances and not scene.agent.replan_steps
     changed = {k for k, v in retrieval.model_dump().items() if v != scene.model_dump()[k]}
-    assert changed == {"describer"}
+    assert changed == {"describer", "agent"}

@@ -35,7 +35,12 @@ BEYOND = {
         "describer.delexicalize=true",
     ],
 }
-BEYOND["cpu-retrieval"] = [*BEYOND["cpu-scene"], "describer.kind=retrieval"]
+BEYOND["cpu-retrieval"] = [
+    *BEYOND["cpu-scene"],
+    "describer.kind=retrieval",
+    "describer.affordances=true",
+    "agent.replan_steps=true",
+]
 """Presets beyond the paper: trained as tiny with their own settings."""
 
 

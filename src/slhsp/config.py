@@ -176,6 +176,12 @@ class DescriberConfig(StageConfig):
     neighbours: int = Field(
         5, ge=1, description="retrieval: the nearest agreeing annotated plans that vote"
     )
+    # not in the paper: a neighbour plan that, filled with the goal's objects, asks what the
+    # environment's objects cannot do ("pick up the counter") takes no part in the vote
+    # (Lexicon.plausible; ALFRED's affordances, slhsp.envs.alfred.plan_rules)
+    affordances: bool = Field(
+        False, description="retrieval: leave out plans the object affordances rule out"
+    )
     pretrained: str | None = Field(
         None, description="local T5 checkpoint folder to fine-tune (None: train from scratch)"
     )
@@ -210,6 +216,11 @@ class DescriberConfig(StageConfig):
             raise ValueError(
                 "describer.kind=retrieval plans from the goal and the plan so far only: "
                 "set describer.grounded=false (or describer.kind=t5)"
+            )
+        if self.kind != "retrieval" and self.affordances:
+            raise ValueError(
+                "describer.affordances is read by the retrieval describer only: set "
+                "describer.kind=retrieval (or describer.affordances=false)"
             )
         return self
 
@@ -268,6 +279,14 @@ class AgentConfig(_Section):
     # already; the describer learns only that the step cannot be done
     replan_absent: bool = Field(
         False, description="+nav: the describer rewrites a Go to of an object the scene lacks"
+    )
+    # not in the paper: replan_absent for the other steps too. With a navigator, a step that
+    # acts on an object the scene holds none of now (a slice before any slicing, a butter knife
+    # where there is only a knife) is rewritten by the describer before the Go to leads to
+    # it, or in its place when no Go to comes before it; Go tos as with replan_absent
+    replan_steps: bool = Field(
+        False,
+        description="+nav: replan_absent for every step, interactions included",
     )
 
 

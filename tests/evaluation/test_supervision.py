@@ -96,17 +96,33 @@ def test_an_unforced_step_ends_the_ceiling_episode_and_the_verdict_names_the_sub
 class ReplanningPolicy(NoPolicy):
     """NoPolicy whose "describer" writes ``instead`` in place of a refused Go to."""
 
-    def __init__(self, instead: list[str]) -> None:
+    def __init__(self, instead: list[str | None]) -> None:
         super().__init__(ACTION_SPACE)
-        self.instead, self.asked = instead, []
+        self.instead: list[str | None] = instead
+        self.asked: list[tuple[str, tuple[str, ...]]] = []
+        self.steps_asked: list[tuple[str, str]] = []
 
-    def replan(self, state: Any, i: int, refused: str, tried: tuple[str, ...] = ()) -> str | None:
-        self.asked.append((refused, tuple(tried)))
-        if not self.instead:
-            return None
+    def replan(
+        self,
+        state: Any,
+        i: int,
+        refused: str,
+        tried: tuple[str, ...] = (),
+        interaction: bool = False,
+        ahead: bool = False,
+    ) -> str | None:
+        if interaction or ahead:  # agent.replan_steps
+            self.steps_asked.append((refused, "ahead" if ahead else "in place"))
+        else:
+            self.asked.append((refused, tuple(tried)))
+        if not self.instead or self.instead[0] is None:
+            return self.instead.pop(0) if self.instead else None
         text = self.instead.pop(0)
         done = len(state.plans[i])
-        state.plans[i][-1] = state.instructions[i] = state.planned[i][done - 1] = text
+        if ahead:  # the step planned after the current one
+            state.planned[i][done] = text
+        else:
+            state.plans[i][-1] = state.instructions[i] = state.planned[i][done - 1] = text
         return text
 
 
@@ -143,6 +159,45 @@ def test_a_go_to_of_an_absent_class_is_replanned_and_the_record_says_so(
     assert summary["replanned"] == 2 and summary["navigator_refused"] == {}
 
 
+def _absent_pickup(episode: Episode) -> Episode:
+    """The toy episode whose first Pick up names an object the scene lacks."""
+    return replace(episode, subtasks=tuple(
+        replace(s, instruction="Pick up the toilet paper.") if s.kind == "PickupObject" else s
+        for s in episode.subtasks))  # fmt: skip
+
+
+def test_a_step_of_an_absent_object_is_replanned_before_its_go_to(
+    toy: tuple[Path, Episode, SceneLibrary],
+) -> None:
+    _, episode, library = toy
+    policy = ReplanningPolicy(["Pick up the apple."])
+    [env] = AlfredEnv.many(1, library)
+    [outcome] = run_tasks(policy, [env], [_absent_pickup(episode)], navigate=True, oracles=ALL)
+    go_to = outcome.records[0]
+    assert go_to["executor"] == NAVIGATOR and go_to["next_refused"] == ["Pick up the toilet paper."]
+    assert outcome.instructions[1] == "Pick up the apple." and outcome.success
+    assert policy.steps_asked == [("Pick up the toilet paper.", "ahead")]
+    assert failure_summary([outcome])["replanned_next"] == 1
+
+
+def test_a_step_of_an_absent_object_is_replanned_in_its_place_when_not_before(
+    toy: tuple[Path, Episode, SceneLibrary],
+) -> None:
+    _, episode, library = toy
+    policy = ReplanningPolicy([None, "Pick up the apple."])  # nothing instead before the Go to
+    [env] = AlfredEnv.many(1, library)
+    [outcome] = run_tasks(policy, [env], [_absent_pickup(episode)], navigate=True, oracles=ALL)
+    assert outcome.records[0]["next_refused"] == []
+    refused, instead = outcome.records[1:3]
+    assert (refused["text"], refused["end"], refused["navigator_refused"], refused["steps"]) == (
+        "Pick up the toilet paper.", REPLANNED, "absent", 0
+    )  # fmt: skip
+    assert instead["text"] == "Pick up the apple." and instead["executor"] == EXPERT
+    assert policy.steps_asked == [
+        ("Pick up the toilet paper.", "ahead"), ("Pick up the toilet paper.", "in place")
+    ]  # fmt: skip
+
+
 def test_a_refused_go_to_stays_with_the_policy_when_nothing_replaces_it(
     toy: tuple[Path, Episode, SceneLibrary],
 ) -> None:
@@ -166,6 +221,10 @@ def test_a_refusal_tells_an_absent_class_from_an_unreachable_one(
     assert goto is not None
     assert env.navigation_refusal(goto) == "unreachable"
     assert env.navigation_refusal("Go to the toilet") == "absent"
+    # a step's objects: any class its words can mean, a slice only once something is sliced
+    assert not env.lacks("Put the apple in the microwave") and env.lacks("Pick up the vase")
+    assert not env.lacks("Pick up the cup")  # "cup" can mean the scene's mug
+    assert env.lacks("Pick up the apple slice") and not env.lacks("Walk on.")
 
 
 def test_a_plan_that_ends_early_is_told_from_a_failed_subtask(

@@ -116,3 +116,27 @@ def test_bad_inputs_are_clear_errors(tmp_path: Path) -> None:
         RetrievalDescriber.from_spec(tmp_path, DescriberConfig(kind="retrieval"))
     with pytest.raises(ValueError, match="grounded=false"):
         DescriberConfig(kind="retrieval", grounded=True)
+
+
+def test_with_affordances_a_plan_its_objects_cannot_do_takes_no_part() -> None:
+    # the nearest goal's plan, filled with this goal's objects, picks up the cabinet
+    plans = [
+        ("Take the mug out of the cabinet.", ["pick up the cabinet", "put the cabinet in the mug"]),
+        ("Take the mug from the cabinet.", ["pick up the mug", "put the mug in the cabinet"]),
+    ]  # fmt: skip
+    goal = "Take the mug out of the cabinet."
+    for affordances, first in ((False, "pick up the cabinet"), (True, "pick up the mug")):
+        describer = RetrievalDescriber(plans, 1, False, affordances=affordances)
+        describer.lexicon = LEXICON
+        assert describer.next_instructions([goal], [[]]) == [first]
+    # when no agreeing plan is plausible, the implausible ones vote as before
+    only = RetrievalDescriber(plans[:1], 1, False, affordances=True)
+    only.lexicon = LEXICON
+    assert only.next_instructions([goal], [[]]) == ["pick up the cabinet"]
+
+
+def test_affordances_are_built_from_the_config_and_only_for_retrieval() -> None:
+    config = DescriberConfig(kind="retrieval", affordances=True)
+    assert RetrievalDescriber.build(config, PLANS).affordances
+    with pytest.raises(ValueError, match=r"describer\.affordances is read by the retrieval"):
+        DescriberConfig(kind="t5", affordances=True)

@@ -205,3 +205,32 @@ def test_replanning_puts_another_instruction_in_place_of_a_refused_one(
     assert state.instructions[0] == new and state.plans[0] == [new]
     assert state.planned[0][0] == new  # the plan ahead is written again from it
     assert agent.replan(state, 0, new, tried=(first, new)) != first
+
+
+def test_replanning_steps_rewrites_the_planned_next_step_or_an_interaction(
+    synthetic_run: Path, tmp_path: Path
+) -> None:
+    from slhsp.config import AgentConfig
+
+    run = retrained(synthetic_run, tmp_path / "run", "describer", "describer.kind=retrieval")
+    goals = [VALID["valid"][0].goal]
+    absent_only = HierarchicalAgent.load(run, config=AgentConfig(replan_absent=True))
+    state = absent_only.start(goals)
+    absent_only.plan(state)
+    first, following = state.instructions[0], state.planned[0][1]
+    assert first is not None and following is not None
+    # agent.replan_absent alone rewrites Go tos only
+    assert absent_only.replan(state, 0, following, ahead=True) is None
+    assert absent_only.replan(state, 0, first, interaction=True) is None
+    agent = HierarchicalAgent.load(run, config=AgentConfig(replan_steps=True))
+    state = agent.start(goals)
+    agent.plan(state)
+    assert agent.replan(state, 0, "not the planned next step", ahead=True) is None
+    new = agent.replan(state, 0, following, ahead=True)
+    assert new is not None and new != following
+    # the current instruction stays; the plan ahead is written again from the new next step
+    assert state.instructions[0] == first and state.plans[0] == [first]
+    assert state.planned[0][:2] == [first, new]
+    agent.end_subtask(state, [0])
+    agent.plan(state)
+    assert state.instructions[0] == new  # followed when the current subtask ends

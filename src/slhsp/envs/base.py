@@ -156,6 +156,12 @@ class Environment(ABC):
         del text
         return "unreachable"
 
+    def lacks(self, text: str) -> bool:
+        """Whether an object the instruction ``text`` names is nowhere in the scene now (the
+        knowledge of a navigator with ground-truth environment information); False: unknown."""
+        del text
+        return False
+
     def goal_conditions(self) -> tuple[int, int]:
         """(goal conditions met, goal conditions) now; by default the goal is the one
         condition."""

@@ -13,7 +13,7 @@ An environment that supports this gives a :class:`Lexicon` (``EnvSpec.lexicon``)
 from __future__ import annotations
 
 import re
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -59,4 +59,9 @@ class Lexicon(Protocol):
 
     def named(self, text: str) -> tuple[str, ...]:
         """The keys of the objects ``text`` names, in order (for class-level text metrics)."""
+        ...
+
+    def plausible(self, plan: Sequence[str]) -> bool:
+        """Whether the steps of ``plan`` ask only what their objects can do, in order, as far
+        as the texts tell (no scene is read); True where the environment cannot tell."""
         ...

@@ -106,16 +106,19 @@ def failure_summary(outcomes: Sequence[TaskOutcome]) -> dict[str, dict]:
     interaction subgoal the pose-free index never passed (``first_failed_subgoal_pose_free``:
     which interaction failed, where a navigator stood elsewhere than the expert), and how many
     navigation instructions the navigator refused, per reason (the policy executed them), and
-    how many of those the describer replaced instead (``replanned``, ``agent.replan_absent``)."""
+    how many of those the describer replaced instead (``replanned``, ``agent.replan_absent``;
+    with ``agent.replan_steps`` interactions too), and how many planned steps it rewrote before
+    the Go to that led to them (``replanned_next``)."""
     verdicts: dict[str, int] = defaultdict(int)
     first: dict[str, int] = defaultdict(int)
     pose_free: dict[str, int] = defaultdict(int)
     by_type: dict[str, dict[str, int]] = defaultdict(lambda: defaultdict(int))
     refused: dict[str, int] = defaultdict(int)
-    replanned = 0
+    replanned = replanned_next = 0
     for outcome in outcomes:
         verdicts[outcome.verdict or "unknown"] += 1
         for record in outcome.records:
+            replanned_next += len(record.get("next_refused", ()))
             if record.get("end") == REPLANNED:
                 replanned += 1
             elif record.get("navigator_refused"):
@@ -135,6 +138,7 @@ def failure_summary(outcomes: Sequence[TaskOutcome]) -> dict[str, dict]:
         "first_failed_subgoal_pose_free": dict(sorted(pose_free.items())),
         "navigator_refused": dict(sorted(refused.items())),
         "replanned": replanned,
+        "replanned_next": replanned_next,
     }
 
 

@@ -170,8 +170,13 @@ def _task_lines(section: Mapping[str, Any], nav: bool) -> list[str]:
             )
         if failures.get("replanned"):
             lines.append(
-                "refused navigation instructions the describer replaced "
-                f"(agent.replan_absent): {failures['replanned']}"
+                "refused instructions the describer replaced "
+                f"(agent.replan_absent, agent.replan_steps): {failures['replanned']}"
+            )
+        if failures.get("replanned_next"):
+            lines.append(
+                "planned steps of an object the scene lacks, rewritten before their Go to "
+                f"(agent.replan_steps): {failures['replanned_next']}"
             )
     lines += [_timing(section), ""]
     return lines

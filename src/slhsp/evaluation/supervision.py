@@ -9,7 +9,10 @@ who executes it:
   the next planned instruction when the policy has planned it); the subtask ends when the path
   is used up (``navigator_arrived``). When the navigator has no path the policy executes it,
   and the record says why (``navigator_refused``: ``absent``, nothing the instruction names is
-  in the scene; ``unreachable``, no pose reaches it).
+  in the scene; ``unreachable``, no pose reaches it). A refused Go to can be rewritten by the
+  policy's describer (``agent.replan_absent``, record end ``replanned``); with
+  ``agent.replan_steps`` so can a step that acts on an object the scene lacks, before the Go
+  to that leads to it (the Go to's ``next_refused``) or in its place.
 - the **expert** (``oracles.manipulation``): a non-navigation instruction is executed by the
   expert's own actions of the expert plan's next non-navigation subtask (``expert_done`` at
   their end). That subtask is the first not yet completed by ALFRED's subgoal index, and never
@@ -55,8 +58,8 @@ POLICY, NAVIGATOR, EXPERT = "policy", "navigator", "expert"
 SEPARATOR, STEP_LIMIT = "separator", "max_subtask_steps"
 ARRIVED, EXPERT_DONE, CHECK_MET = "navigator_arrived", "expert_done", "check_met"
 REPLANNED = "replanned"
-"""The end of a Go to the navigator refused, which the describer replaced
-(``agent.replan_absent``)."""
+"""The end of a step the navigator refused, which the describer replaced
+(``agent.replan_absent``, ``agent.replan_steps``)."""
 ABSENT = "absent"
 """The navigator's refusal when nothing the instruction names is in the scene."""
 MAX_REPLANS = 3
@@ -111,6 +114,7 @@ class InstructionRecord:
     pose_free_after: int | None = None  # the pose-free index after it
     failed_actions: int = 0  # actions under it that failed (the environment's count)
     navigator_refused: str = ""  # +nav: why the navigator gave no path (absent, unreachable)
+    next_refused: list[str] = field(default_factory=list)  # +nav: planned next steps replaced
     actions: list[str] = field(default_factory=list)  # "Name" or "Name(Class)", "!" if failed
 
     @property
@@ -329,7 +333,9 @@ class Supervisor:
         track.closed, track.failures = False, env.failures
         navigation = env.is_navigation(text)
         if self.navigate:
-            path = env.navigate(text, self._following(i))  # None: not a navigation one
+            if navigation:
+                record.next_refused = _replanned_ahead(self.policy, self.state, env, i)
+            path = env.navigate(text, _following(self.state, i))  # None: not a navigation one
             if path is not None:
                 record.executor, track.queue = NAVIGATOR, deque(path)
                 return
@@ -337,6 +343,9 @@ class Supervisor:
                 record.navigator_refused = env.navigation_refusal(text)
                 if record.navigator_refused == ABSENT and self._replanned(i, text):
                     return
+            elif env.lacks(text) and self._replanned(i, text, interaction=True):
+                record.navigator_refused = ABSENT
+                return
         if not navigation and self.oracles.manipulation:
             steps = self._expert_steps(i, env, episode)
             if steps is not None:
@@ -349,30 +358,21 @@ class Supervisor:
                 assert spans is not None
                 track.boundary = spans[current][1] + 1
 
-    def _replanned(self, i: int, text: str) -> bool:
-        """Whether the policy wrote another instruction in place of the refused ``text``
-        (``agent.replan_absent``); its record ends ``replanned`` and the new one starts."""
+    def _replanned(self, i: int, text: str, interaction: bool = False) -> bool:
+        """Whether the policy wrote another instruction in place of the refused ``text`` (a Go
+        to, ``agent.replan_absent``; an ``interaction``, ``agent.replan_steps``); its record
+        ends ``replanned`` and the new one starts."""
         track = self.tracks[i]
         replan = getattr(self.policy, "replan", None)
         if replan is None or len(track.refused) >= MAX_REPLANS:
             return False
         track.refused.append(text)
-        new = replan(self.state, i, text, tried=tuple(track.refused))
+        new = replan(self.state, i, text, tried=tuple(track.refused), interaction=interaction)
         if new is None:
             return False
         self._close(i, REPLANNED)
         self._start(i, new, replanned=True)
         return True
-
-    def _following(self, i: int) -> str | None:
-        """The instruction the policy has planned after the current one, if it has."""
-        planned = getattr(self.state, "planned", None)
-        if not planned:
-            return None
-        ahead, done = planned[i], self.state.plans[i]
-        if len(ahead) > len(done) and ahead[: len(done)] == done:
-            return ahead[len(done)]
-        return None
 
     def _expert_steps(
         self, i: int, env: Environment, episode: Episode
@@ -392,6 +392,36 @@ class Supervisor:
             (int(episode.actions[t]), int(episode.action_args[t]))
             for t in range(subtask.start, subtask.end + 1)
         ]
+
+
+def _following(state: Any, i: int) -> str | None:
+    """The instruction the policy has planned after episode i's current one, if it has."""
+    planned = getattr(state, "planned", None)
+    if not planned:
+        return None
+    ahead, done = planned[i], state.plans[i]
+    if len(ahead) > len(done) and ahead[: len(done)] == done:
+        return ahead[len(done)]
+    return None
+
+
+def _replanned_ahead(policy: Any, state: Any, env: Environment, i: int) -> list[str]:
+    """Before a Go to of episode i: the planned steps after it that the policy rewrote because
+    they act on an object the scene lacks (``agent.replan_steps``), in order; the last one
+    written stays planned."""
+    replan = getattr(policy, "replan", None)
+    refused: list[str] = []
+    following = _following(state, i)
+    while (
+        replan is not None
+        and following is not None
+        and len(refused) < MAX_REPLANS
+        and not env.is_navigation(following)
+        and env.lacks(following)
+    ):
+        refused.append(following)
+        following = replan(state, i, following, tried=tuple(refused), ahead=True)
+    return refused if following is not None else refused[:-1]
 
 
 def _first_interaction(env: Environment, completed: int | None) -> str:

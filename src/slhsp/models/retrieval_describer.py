@@ -19,6 +19,8 @@ the plans that agree with the instructions written so far.
 - A text to avoid (``avoid``: the agent replans a step it could not do,
   ``agent.replan_absent``) is never written: the neighbours are then the nearest plans that
   agree and go on otherwise.
+- With ``affordances`` a plan whose filled steps ask what their objects cannot do ("pick up
+  the counter": ``Lexicon.plausible``) takes no part either, unless no other plan agrees.
 
 Nothing is optimised: the plans (goal and plan texts, as JSON) are the stage's weights, a
 ``uint8`` buffer, so that they are written, hashed and loaded as every other stage's weights.
@@ -27,7 +29,7 @@ Nothing is optimised: the plans (goal and plan texts, as JSON) are the stage's w
 from __future__ import annotations
 
 import json
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -68,7 +70,11 @@ class RetrievalDescriber(nn.Module):
     grounded = False
 
     def __init__(
-        self, plans: Sequence[tuple[str, Sequence[str]]], neighbours: int, delexicalize: bool
+        self,
+        plans: Sequence[tuple[str, Sequence[str]]],
+        neighbours: int,
+        delexicalize: bool,
+        affordances: bool = False,
     ) -> None:
         super().__init__()
         if not plans:
@@ -77,6 +83,7 @@ class RetrievalDescriber(nn.Module):
             raise RetrievalError(f"describer.neighbours must be >= 1, got {neighbours}")
         self.neighbours = neighbours
         self.delexicalize = delexicalize
+        self.affordances = affordances
         self.lexicon: Lexicon | None = None  # set by training.run.attach_environment
         self.names_objects = False
         self.observation_reader: ObservationReader | None = None
@@ -86,6 +93,7 @@ class RetrievalDescriber(nn.Module):
         self._indexed_for: tuple[int, bool, int] | None = None
         self._ranking: dict[str, tuple[tuple[Slot, ...], np.ndarray, np.ndarray]] = {}
         self._fills: dict[tuple[str, tuple[Slot, ...]], str] = {}
+        self._plausibility: dict[tuple[str, ...], bool] = {}
 
     # ---- building, saving, loading -------------------------------------------------------
 
@@ -94,7 +102,7 @@ class RetrievalDescriber(nn.Module):
         cls, config: DescriberConfig, plans: Sequence[tuple[str, Sequence[str]]]
     ) -> RetrievalDescriber:
         """A retrieval describer holding ``plans`` (goal, plan texts) of the ann subset."""
-        return cls(plans, config.neighbours, config.delexicalize)
+        return cls(plans, config.neighbours, config.delexicalize, config.affordances)
 
     def save_spec(self, folder: Path) -> None:
         """Write what ``from_spec`` needs to shape an empty describer for the weights."""
@@ -112,7 +120,7 @@ class RetrievalDescriber(nn.Module):
             size = int(json.loads(path.read_text())["memory_bytes"])
         except (ValueError, KeyError, TypeError) as error:
             raise RetrievalError(f"{path}: not a retrieval describer spec ({error})") from None
-        describer = cls([("", [])], config.neighbours, config.delexicalize)
+        describer = cls([("", [])], config.neighbours, config.delexicalize, config.affordances)
         describer.memory = torch.zeros(size, dtype=torch.uint8)
         return describer
 
@@ -147,7 +155,7 @@ class RetrievalDescriber(nn.Module):
         wanted = tuple(normalize_text(t) for t in done)
         size = len(wanted)
         skipped = normalize_text(avoid) if avoid is not None else None
-        rests: list[tuple[tuple[str, ...], float]] = []
+        voters = _Voters(self.neighbours, wanted, skipped, self._plausible)
         for row in order:  # the nearest plans that agree with the instructions so far
             steps = index.plans[row]
             if len(steps) < size or any(
@@ -155,22 +163,16 @@ class RetrievalDescriber(nn.Module):
                 for step, want in zip(steps, wanted, strict=False)
             ):
                 continue
-            rest = self._filled_plan(index, row, slots)[size:]
-            if rest and rest[0] == skipped:
-                continue  # the neighbours are the nearest plans that go on otherwise
-            rests.append((rest, float(similarity[row])))
-            if len(rests) == self.neighbours:
+            if voters.add(self._filled_plan(index, row, slots)[size:], float(similarity[row])):
                 break
-        if not rests and wanted:  # none agrees: what follows the last instruction
+        if not voters.found() and wanted:  # none agrees: what follows the last instruction
             for row in order:
                 plan = self._filled_plan(index, row, slots)
                 if wanted[-1] in plan:
                     rest = plan[plan.index(wanted[-1]) + 1 :]
-                    if rest and rest[0] == skipped:
-                        continue
-                    rests.append((rest, float(similarity[row])))
-                    if len(rests) == self.neighbours:
+                    if voters.add(rest, float(similarity[row])):
                         break
+        rests = voters.chosen()
         votes: dict[tuple[str, ...], float] = {}
         for rest, weight in rests:
             votes[rest] = votes.get(rest, 0.0) + weight
@@ -178,6 +180,18 @@ class RetrievalDescriber(nn.Module):
             return None
         best = max(votes, key=lambda rest: votes[rest])  # the first seen among equal votes
         return best[0] if best else None
+
+    def _plausible(self, plan: tuple[str, ...]) -> bool:
+        """Whether ``plan`` passes the lexicon's affordance rules (always, without
+        ``affordances``)."""
+        if not self.affordances or self.lexicon is None:
+            return True
+        known = self._plausibility.get(plan)
+        if known is None:
+            if len(self._plausibility) >= _KEPT * 64:
+                self._plausibility.clear()
+            known = self._plausibility[plan] = self.lexicon.plausible(plan)
+        return known
 
     def _ranked(self, index: _Index, goal: str) -> tuple[tuple[Slot, ...], np.ndarray, np.ndarray]:
         """``goal``'s slots, the rows of the plans it can fill, most similar goal first, and
@@ -247,3 +261,39 @@ class RetrievalDescriber(nn.Module):
             self._indexed_for = key
             self._ranking, self._fills = {}, {}
         return self._index
+
+
+class _Voters:
+    """The rests of the nearest agreeing plans that vote for the next instruction: the first
+    ``neighbours`` that do not start with the avoided text, the plausible ones first (the
+    implausible ones vote only when no plausible one was found)."""
+
+    def __init__(
+        self,
+        neighbours: int,
+        done: tuple[str, ...],
+        avoided: str | None,
+        plausible: Callable[[tuple[str, ...]], bool],
+    ) -> None:
+        self.neighbours, self.done, self.avoided = neighbours, done, avoided
+        self.plausible = plausible
+        self.kept: list[tuple[tuple[str, ...], float]] = []
+        self.implausible: list[tuple[tuple[str, ...], float]] = []
+
+    def add(self, rest: tuple[str, ...], weight: float) -> bool:
+        """Count ``rest`` in (unless avoided); whether enough plausible ones are in."""
+        if rest and rest[0] == self.avoided:
+            return False  # the neighbours are the nearest plans that go on otherwise
+        if self.plausible(self.done + rest):
+            self.kept.append((rest, weight))
+        elif len(self.implausible) < self.neighbours:
+            self.implausible.append((rest, weight))
+        return len(self.kept) == self.neighbours
+
+    def found(self) -> bool:
+        """Whether any plan votes."""
+        return bool(self.kept or self.implausible)
+
+    def chosen(self) -> list[tuple[tuple[str, ...], float]]:
+        """The voters: the plausible rests, else the implausible ones."""
+        return self.kept or self.implausible

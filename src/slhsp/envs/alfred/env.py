@@ -287,6 +287,11 @@ class AlfredEnv(Environment):
         present = np.isin(state.classes[state.active], list(target_classes(name)))
         return "unreachable" if bool(present.any()) else "absent"
 
+    def lacks(self, text: str) -> bool:
+        """Whether an object the instruction ``text`` names is of no class the scene holds now
+        (a slice before anything was sliced, a butter knife in a room with only a knife)."""
+        return names_absent(self.state, text)
+
     def _next_goto(self, classes: set[int]) -> Subgoal | None:
         """The first GotoLocation of the expert plan not yet reached whose class is one of
         ``classes``."""
@@ -306,6 +311,16 @@ class AlfredEnv(Environment):
     def done(self) -> bool:
         """Whether the episode has ended (Stop or a limit)."""
         return self._done
+
+
+def names_absent(state: State, text: str) -> bool:
+    """Whether ``text`` names an object of which ``state`` holds no instance of any class its
+    words can mean."""
+    present = set(np.unique(state.classes[state.active]).tolist())
+    for _, _, _, names in mention_spans(text):
+        if not set().union(*(target_classes(name) for name in names)) & present:
+            return True
+    return False
 
 
 def _goto_class(text: str, state: State) -> str | None:

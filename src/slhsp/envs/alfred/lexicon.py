@@ -12,9 +12,11 @@ get the class's own name as the plan templates have it.
 from __future__ import annotations
 
 import re
+from collections.abc import Sequence
 
 from slhsp.envs.alfred.mentions import mention_spans, mentioned_classes
 from slhsp.envs.alfred.objects import HUMAN_NAMES
+from slhsp.envs.alfred.plan_rules import plausible_plan
 from slhsp.envs.lexicon import PLACEHOLDERS, Slot, fill_placeholders
 
 _NAVIGATION = re.compile(r"\s*go to\b", re.IGNORECASE)
@@ -64,6 +66,11 @@ class AlfredLexicon:
     def named(self, text: str) -> tuple[str, ...]:
         """The classes ``text`` names, in order."""
         return tuple(mentioned_classes(text))
+
+    def plausible(self, plan: Sequence[str]) -> bool:
+        """Whether ``plan``'s template steps ask only what ALFRED's object affordances allow
+        (:func:`slhsp.envs.alfred.plan_rules.plausible_plan`)."""
+        return plausible_plan(plan)
 
 
 LEXICON = AlfredLexicon()

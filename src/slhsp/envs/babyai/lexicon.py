@@ -12,6 +12,7 @@ Two equal descriptions are one slot (the text cannot tell them apart either).
 from __future__ import annotations
 
 import re
+from collections.abc import Sequence
 
 from slhsp.envs.lexicon import PLACEHOLDERS, Slot, fill_placeholders
 
@@ -61,6 +62,11 @@ class BabyAILexicon:
     def named(self, text: str) -> tuple[str, ...]:
         """The descriptions ``text`` uses, in order."""
         return tuple(_key(m.group()) for m in _DESCRIPTION.finditer(text))
+
+    def plausible(self, plan: Sequence[str]) -> bool:
+        """True: no rules of BabyAI's objects are kept here."""
+        del plan
+        return True
 
 
 LEXICON = BabyAILexicon()
