@@ -155,7 +155,8 @@ class RetrievalDescriber(nn.Module):
         wanted = tuple(normalize_text(t) for t in done)
         size = len(wanted)
         skipped = normalize_text(avoid) if avoid is not None else None
-        voters = _Voters(self.neighbours, wanted, skipped, self._plausible)
+        rules = self._plausible if self.affordances and self.lexicon is not None else None
+        voters = _Voters(self.neighbours, wanted, skipped, rules)
         for row in order:  # the nearest plans that agree with the instructions so far
             steps = index.plans[row]
             if len(steps) < size or any(
@@ -182,10 +183,8 @@ class RetrievalDescriber(nn.Module):
         return best[0] if best else None
 
     def _plausible(self, plan: tuple[str, ...]) -> bool:
-        """Whether ``plan`` passes the lexicon's affordance rules (always, without
-        ``affordances``)."""
-        if not self.affordances or self.lexicon is None:
-            return True
+        """Whether ``plan`` passes the lexicon's affordance rules (kept per plan)."""
+        assert self.lexicon is not None
         known = self._plausibility.get(plan)
         if known is None:
             if len(self._plausibility) >= _KEPT * 64:
@@ -266,14 +265,15 @@ class RetrievalDescriber(nn.Module):
 class _Voters:
     """The rests of the nearest agreeing plans that vote for the next instruction: the first
     ``neighbours`` that do not start with the avoided text, the plausible ones first (the
-    implausible ones vote only when no plausible one was found)."""
+    implausible ones vote only when no plausible one was found; without ``plausible`` every
+    rest is)."""
 
     def __init__(
         self,
         neighbours: int,
         done: tuple[str, ...],
         avoided: str | None,
-        plausible: Callable[[tuple[str, ...]], bool],
+        plausible: Callable[[tuple[str, ...]], bool] | None,
     ) -> None:
         self.neighbours, self.done, self.avoided = neighbours, done, avoided
         self.plausible = plausible
@@ -284,7 +284,7 @@ class _Voters:
         """Count ``rest`` in (unless avoided); whether enough plausible ones are in."""
         if rest and rest[0] == self.avoided:
             return False  # the neighbours are the nearest plans that go on otherwise
-        if self.plausible(self.done + rest):
+        if self.plausible is None or self.plausible(self.done + rest):
             self.kept.append((rest, weight))
         elif len(self.implausible) < self.neighbours:
             self.implausible.append((rest, weight))
