@@ -6,8 +6,9 @@ each stage's own time (``metrics.json``; with the describer in a second process 
 overlap, so they need not add up), peak RSS, and the quality figures the change must keep:
 the prior's offline exact match with plan texts (``v_exact`` at training time) and the
 describer's exact match, on each validation split. The last column is the wall time's ratio to
-the first variant's. Variants are ``name=override,override``; the default compares torch's
-dropout and loop AdamW (``torch-kernels``) with the preset as it is (``after``). A variant
+the first variant's. Variants are ``name=override,override``; the default compares float32
+training (``fp32``, the preset before session 23) with the preset as it is (``after``: bfloat16
+mixed precision where the CPU has it, ``trainer.precision: auto``). A variant
 named ``name@SRC`` runs the ``slhsp`` package found in SRC (the ``src`` folder of another
 checkout, e.g. ``git worktree add ../before <commit>``), so one run can time two commits.
 
@@ -15,6 +16,8 @@ Other work on the machine moves every figure: say what else was running.
 
     .venv/bin/python benchmarks/cpu_pipeline.py --train data/alfred/train.npz \\
         --valid-seen data/alfred/valid_seen.npz --valid-unseen data/alfred/valid_unseen.npz
+    .venv/bin/python benchmarks/cpu_pipeline.py ... --json --seed 1 \\
+        --variant fp32=trainer.precision=fp32 --variant bf16=trainer.precision=bf16
     .venv/bin/python benchmarks/cpu_pipeline.py ... --json \\
         --variant sequential=trainer.parallel_describer=false --variant after=
     .venv/bin/python benchmarks/cpu_pipeline.py ... --variant before@../before/src= --variant after=
@@ -34,10 +37,7 @@ from typing import Any
 
 SLHSP = [sys.executable, "-c", "from slhsp.cli import main; main()"]
 STAGES = ("separator", "segment", "skills", "prior", "describer")
-DEFAULT_VARIANTS = (
-    "torch-kernels=trainer.fast_dropout=false,trainer.fused_optimizer=false",
-    "after=",
-)
+DEFAULT_VARIANTS = ("fp32=trainer.precision=fp32", "after=")
 
 
 def parse_variant(text: str) -> tuple[str, list[str]]:

@@ -247,6 +247,11 @@ class TrainerConfig(_Section):
         True, description="CPU dropout masks from 15-bit slices of 64-bit random draws"
     )
     fused_optimizer: bool = Field(True, description="torch's fused AdamW kernel")
+    # not in the paper: bfloat16 mixed precision of training steps (slhsp.training.precision);
+    # auto: bf16 where the device computes it natively (AVX-512 BF16 / AMX CPUs), else fp32
+    precision: Literal["fp32", "bf16", "auto"] = Field(
+        "fp32", description="training arithmetic: fp32, bf16 (autocast) or auto"
+    )
 
 
 class AgentConfig(_Section):

@@ -95,6 +95,7 @@ def configs(
     log_every: int = 3,
     checkpoint_every: int = 4,
     tensorboard: bool = False,
+    precision: str = "fp32",
 ) -> tuple[StageConfig, TrainerConfig]:
     """Optimisation and trainer settings for the toy runs (decay after the first epoch)."""
     optim = StageConfig(
@@ -106,6 +107,7 @@ def configs(
         log_every=log_every,
         progress=False,
         tensorboard=tensorboard,
+        precision=precision,
     )
     return optim, trainer
 

@@ -74,4 +74,8 @@ labeler:
 trainer:
   checkpoint_every: 500
   parallel_describer: true  # the describer trains in a second process (2+ cores)
+  # not in the paper: bfloat16 mixed precision where the CPU computes it natively (AVX-512 BF16,
+  # AMX), float32 elsewhere; x0.815 wall time, quality within the spread over seeds
+  # (docs/results.md, session 23). trainer.precision=fp32: the runs before session 23
+  precision: auto
   log_every: 50

@@ -240,8 +240,8 @@ class GaussianHead(nn.Module):
         self.linear = nn.Linear(d_model, 2 * z_dim)
 
     def forward(self, features: Tensor) -> Normal:
-        """Features [..., D] -> Normal over [..., z_dim]."""
-        mean, log_std = self.linear(features).chunk(2, dim=-1)
+        """Features [..., D] -> Normal over [..., z_dim] (float32, also under bf16 autocast)."""
+        mean, log_std = self.linear(features).float().chunk(2, dim=-1)
         return Normal(mean, log_std.clamp(-7.0, 2.0).exp())
 
 

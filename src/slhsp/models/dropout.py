@@ -4,9 +4,10 @@ torch's CPU dropout draws one Bernoulli sample per element, which took a quarter
 describer training step (``benchmarks/train_throughput.py``). Here each 64-bit draw of the
 default generator gives four 15-bit numbers; an element is dropped when its number is at or
 above ``round((1 - p) * 32768)``, so ``p`` is met to within 1/65536 and the kept elements are
-scaled by the exact inverse of their keep probability (the mean is unchanged). The draws come
-from torch's seeded generator, so a run is as reproducible as with torch's dropout. Off the
-CPU (CUDA has a fast dropout of its own) torch's dropout is used.
+scaled by the exact inverse of their keep probability (the mean is unchanged; for a bfloat16
+input, under ``trainer.precision: bf16``, by bfloat16's nearest value to it, within 0.4 %).
+The draws come from torch's seeded generator, so a run is as reproducible as with torch's
+dropout. Off the CPU (CUDA has a fast dropout of its own) torch's dropout is used.
 
 :func:`use_fast_dropout` switches a model over in place for training: its ``nn.Dropout``
 modules, the attention-weight dropout of :class:`slhsp.models.blocks.Attention`, and the
@@ -40,8 +41,10 @@ def dropout(x: Tensor, p: float, training: bool = True) -> Tensor:
         return F.dropout(x, p, training)
     count = x.numel()
     draws = torch.empty((count + 3) // 4, dtype=torch.int64).random_()
-    dropped = (draws.view(torch.int16)[:count] & (LEVELS - 1)) >= keep
-    return x.masked_fill(dropped.view(x.shape), 0.0) * (LEVELS / keep)
+    kept = (draws.view(torch.int16)[:count] & (LEVELS - 1)) < keep
+    # one product forward and one backward (a masked fill and a product each before session
+    # 23: the same float32 values, x2.6 faster); the scaled mask is in x's dtype
+    return x * kept.view(x.shape).to(x.dtype).mul_(LEVELS / keep)
 
 
 class Dropout(nn.Module):

@@ -20,6 +20,7 @@ import torch
 
 from slhsp.config import StageConfig, TrainerConfig, load_config
 from slhsp.data.batching import epoch_batches
+from slhsp.training.precision import resolve_precision, training_precision
 from slhsp.training.run import Spaces
 from slhsp.training.stages import Run, prepare_run
 from slhsp.training.synthetic import SPACE, SPEC, synthetic_episodes
@@ -51,17 +52,19 @@ def bare_step_rate(
     """Units per second of plain forward/backward/clip/AdamW steps over ``batches``.
 
     Trains a deep copy of ``model`` (the caller's model is untouched) on the trainer's device
-    with its kernels (dropout, optimizer). The batches are moved to the device before timing;
-    the first ``warmup`` batches are run once untimed.
+    with its kernels (dropout, optimizer) and precision. The batches are moved to the device
+    before timing; the first ``warmup`` batches are run once untimed.
     """
     device = trainer_cfg.device
     net = copy.deepcopy(model).to(device)
     optimizer = training_mode(net, optim_cfg, trainer_cfg)
     params = [p for group in optimizer.param_groups for p in group["params"]]
     on_device = [to_device(batch, device) for batch in batches]
+    precision = resolve_precision(trainer_cfg.precision, torch.device(device))
 
     def step(batch: Any) -> torch.Tensor | float:
-        out = loss_fn(net, batch)
+        with training_precision(precision, torch.device(device)):
+            out = loss_fn(net, batch)
         normalised_loss(out.total, out.count).backward()
         if optim_cfg.grad_clip > 0:
             torch.nn.utils.clip_grad_norm_(params, optim_cfg.grad_clip)

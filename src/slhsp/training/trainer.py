@@ -65,6 +65,7 @@ from slhsp.models.dropout import use_fast_dropout
 from slhsp.models.loss import LossOutput, Number
 from slhsp.training import checkpoint, distributed
 from slhsp.training.checkpoint import CheckpointError
+from slhsp.training.precision import resolve_precision, training_precision
 
 # A metric is a sum over the batch's units (divided by the unit count when logged) or a pair
 # (sum, denominator) for metrics with their own denominator (e.g. accuracy on interaction steps).
@@ -447,6 +448,7 @@ class _StageRun:
             torch.set_num_threads(job.trainer.num_threads)
         seed_everything(job.seed, self.device)
         self.model.to(self.device)
+        self.precision = resolve_precision(job.trainer.precision, self.device)
         self.optimizer = training_mode(self.model, self.optim, job.trainer)
         self.params = [p for group in self.optimizer.param_groups for p in group["params"]]
         self.step = 0  # optimisation steps done
@@ -464,11 +466,14 @@ class _StageRun:
 
     def _fingerprint(self) -> dict[str, Any]:
         o = self.optim
-        return {
+        settings = {
             "seed": self.job.seed, "examples": len(self.job.dataset), "batch_size": o.batch_size,
             "bucketing": self.job.lengths is not None, "lr": o.lr, "lr_final": o.lr_final,
             "decay_epoch": o.decay_epoch, "weight_decay": o.weight_decay, "grad_clip": o.grad_clip,
         }  # fmt: skip
+        if self.precision != "fp32":  # (checkpoints of fp32 stages keep their fingerprint)
+            settings["precision"] = self.precision
+        return settings
 
     def _wrap(self, find_unused_parameters: bool) -> Callable[[Any], LossOutput]:
         if not self.ctx.active:
@@ -577,7 +582,8 @@ class _StageRun:
 
     def _forward(self, batch: Any) -> LossOutput:
         try:
-            return self.forward(batch)
+            with training_precision(self.precision, self.device):
+                return self.forward(batch)
         except RuntimeError as error:
             if self.ctx.active and "find_unused_parameters" in str(error):
                 raise RuntimeError(
@@ -723,6 +729,7 @@ def _finish(self: _StageRun) -> TrainResult:
             "trainer": self.job.trainer.model_dump(mode="json"),
             "seed": self.job.seed,
             "world_size": self.ctx.world_size,
+            "precision": self.precision,
         }
         _save_finished(self.model, result, extra)
         (self.folder / CHECKPOINT).unlink(missing_ok=True)
