@@ -7,8 +7,8 @@ overlap, so they need not add up), peak RSS, and the quality figures the change 
 the prior's offline exact match with plan texts (``v_exact`` at training time) and the
 describer's exact match, on each validation split. The last column is the wall time's ratio to
 the first variant's. Variants are ``name=override,override``; the default compares float32
-training (``fp32``, the preset before session 23) with the preset as it is (``after``: bfloat16
-mixed precision where the CPU has it, ``trainer.precision: auto``). A variant
+training (``fp32``, as the presets train) with ``trainer.precision=auto`` (``auto``: bfloat16
+mixed precision where the CPU computes it natively). A variant
 named ``name@SRC`` runs the ``slhsp`` package found in SRC (the ``src`` folder of another
 checkout, e.g. ``git worktree add ../before <commit>``), so one run can time two commits.
 
@@ -37,7 +37,7 @@ from typing import Any
 
 SLHSP = [sys.executable, "-c", "from slhsp.cli import main; main()"]
 STAGES = ("separator", "segment", "skills", "prior", "describer")
-DEFAULT_VARIANTS = ("fp32=trainer.precision=fp32", "after=")
+DEFAULT_VARIANTS = ("fp32=trainer.precision=fp32", "auto=trainer.precision=auto")
 
 
 def parse_variant(text: str) -> tuple[str, list[str]]:

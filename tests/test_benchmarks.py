@@ -42,6 +42,27 @@ def _benchmark(name: str) -> ModuleType:
     return module
 
 
+def test_dropout_as_one_product_gives_the_masked_fill_kernels_float32_values() -> None:
+    from slhsp.models.dropout import dropout
+
+    bench = _benchmark("dropout_kernel")
+    x = torch.randn(32, 46, 128, requires_grad=True)
+    results = []
+    for kernel in (dropout, bench.masked_fill_dropout):
+        torch.manual_seed(5)
+        out = kernel(x, 0.1)
+        (grad,) = torch.autograd.grad((out * torch.arange(out.numel()).view_as(out)).sum(), x)
+        results.append((out, grad))
+    (out, grad), (expected, expected_grad) = results
+    assert torch.equal(out, expected) and torch.equal(grad, expected_grad)
+    # bfloat16 (trainer.precision: bf16): the same mask, the scale rounded to bfloat16
+    torch.manual_seed(5)
+    half = dropout(x.detach().bfloat16(), 0.1)
+    assert torch.equal(half != 0, expected != 0)
+    assert torch.allclose(half.float(), expected.detach(), rtol=1.2e-2)  # 3 roundings
+    assert bench.seconds_per_call(dropout, x, 0.1, calls=1) > 0
+
+
 def test_pooling_over_filled_rows_equals_the_former_dense_pooling() -> None:
     bench = _benchmark("observation_pooling")
     torch.manual_seed(0)

@@ -101,14 +101,11 @@ def test_a_preset_lays_its_values_over_its_base() -> None:
     )
     assert plus.describer == cpu.describer and plus.prior == cpu.prior
     changed = {k for k, v in plus.model_dump().items() if v != cpu.model_dump()[k]}
-    assert changed == {"data", "trainer"}
-    # bfloat16 where the CPU has it for the cpu preset; cpu-plus and its children as measured
-    assert cpu.trainer.precision == "auto" and plus.trainer.precision == "fp32"
-    assert plus.trainer.model_dump(exclude={"precision"}) == cpu.trainer.model_dump(
-        exclude={"precision"}
-    )
-    for fp32 in ("paper", "babyai", "demo", "tiny", "cpu-scene", "cpu-retrieval"):
-        assert load_config(fp32).trainer.precision == "fp32"
+    assert changed == {"data"}
+    # every preset trains in the paper's float32; bfloat16 is an override (trainer.precision)
+    for preset in ("paper", "cpu", "babyai", "demo", "tiny", "cpu-plus", "cpu-retrieval"):
+        assert load_config(preset).trainer.precision == "fp32"
+    assert load_config("cpu", ["trainer.precision=auto"]).trainer.precision == "auto"
 
 
 def test_a_file_base_is_found_beside_it_and_bad_bases_fail_clearly(tmp_path: Path) -> None:

@@ -41,32 +41,6 @@ def test_masks_follow_the_seed_and_differ_between_calls():
     assert not torch.equal(first, second)
 
 
-def reference_dropout(x: torch.Tensor, p: float) -> torch.Tensor:
-    """The kernel as it was until session 23: a masked fill, then the scale."""
-    keep = round((1.0 - p) * fast.LEVELS)
-    count = x.numel()
-    draws = torch.empty((count + 3) // 4, dtype=torch.int64).random_()
-    dropped = (draws.view(torch.int16)[:count] & (fast.LEVELS - 1)) >= keep
-    return x.masked_fill(dropped.view(x.shape), 0.0) * (fast.LEVELS / keep)
-
-
-def test_float32_values_and_gradients_are_those_of_the_masked_fill_kernel():
-    x = torch.randn(32, 46, 128, requires_grad=True)
-    results = []
-    for kernel in (dropout, reference_dropout):
-        torch.manual_seed(5)
-        out = kernel(x, 0.1)
-        (grad,) = torch.autograd.grad((out * torch.arange(out.numel()).view_as(out)).sum(), x)
-        results.append((out, grad))
-    (out, grad), (expected, expected_grad) = results
-    assert torch.equal(out, expected) and torch.equal(grad, expected_grad)
-    # bfloat16 (trainer.precision: bf16): the same mask, the scale rounded to bfloat16
-    torch.manual_seed(5)
-    half = dropout(x.detach().bfloat16(), 0.1)
-    assert torch.equal(half != 0, expected != 0)
-    assert torch.allclose(half.float(), expected.detach(), rtol=1.2e-2)  # 3 roundings
-
-
 def test_gradient_is_the_mask_times_the_scale():
     torch.manual_seed(1)
     x = torch.randn(8, 16, requires_grad=True)

@@ -64,16 +64,8 @@ def test_bf16_stage_trains_under_autocast_keeps_float32_weights_and_records_it(t
 
 
 def test_checkpoint_of_another_precision_is_refused(tmp_path):
-    calls = [0]
-
-    def crash_at_5(model, batch):
-        calls[0] += 1
-        if calls[0] == 5:
-            raise RuntimeError("injected")
-        return toy.loss_fn(model, batch)
-
     with pytest.raises(RuntimeError, match="injected"):
-        toy.run_fit(tmp_path, loss=crash_at_5)
+        toy.run_fit(tmp_path, loss=toy.crash_at(5))
     with pytest.raises(CheckpointError, match=r"precision: None -> 'bf16'"):
         toy.run_fit(tmp_path, precision="bf16")
 

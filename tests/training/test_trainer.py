@@ -272,16 +272,8 @@ def test_non_finite_loss_stops_naming_stage_step_epoch(tmp_path, reference, bad)
 
 
 def test_checkpoint_of_other_settings_is_refused(tmp_path):
-    calls = [0]
-
-    def crash_at_5(model, batch):
-        calls[0] += 1
-        if calls[0] == 5:
-            raise RuntimeError("injected")
-        return toy.loss_fn(model, batch)
-
     with pytest.raises(RuntimeError, match="injected"):
-        toy.run_fit(tmp_path, loss=crash_at_5)
+        toy.run_fit(tmp_path, loss=toy.crash_at(5))
     with pytest.raises(CheckpointError, match=r"checkpoint\.pt.*batch_size: 4 -> 5"):
         toy.run_fit(tmp_path, batch_size=5)
 

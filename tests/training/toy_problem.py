@@ -81,6 +81,19 @@ def loss_fn(model: torch.nn.Module, batch: dict[str, Any]) -> LossOutput:
     )
 
 
+def crash_at(call: int) -> Any:
+    """:func:`loss_fn` that raises ``RuntimeError("injected")`` at its ``call``-th call."""
+    calls = [0]
+
+    def loss(model: torch.nn.Module, batch: dict[str, Any]) -> LossOutput:
+        calls[0] += 1
+        if calls[0] == call:
+            raise RuntimeError("injected")
+        return loss_fn(model, batch)
+
+    return loss
+
+
 def evaluate(model: torch.nn.Module) -> dict[str, float]:
     """Mean squared error on 8 held-out sequences (draws a random number, as samplers do)."""
     batch = collate(make_dataset(8, seed=99))

@@ -3,11 +3,7 @@
 # expert's actions, not only navigation ("Heat the apple" where the paper keeps the annotator's
 # words). The other additions (a grounded describer, a skill prior that reads the observation,
 # a delexicalised describer) are config choices measured not to help yet (docs/results.md).
-# Everything else, data, sizes and optimisation, is the cpu preset's, except the arithmetic:
-# the results of this preset and of those built on it (cpu-scene, cpu-retrieval) were measured
-# in float32, and bfloat16 (the cpu preset's since session 23) is not measured online yet.
+# Everything else, data, sizes and optimisation, is the cpu preset's.
 base: cpu
 data:
   step_texts: templates  # the describer writes templates, the skill prior learns from them
-trainer:
-  precision: fp32

@@ -74,8 +74,7 @@ labeler:
 trainer:
   checkpoint_every: 500
   parallel_describer: true  # the describer trains in a second process (2+ cores)
-  # not in the paper: bfloat16 mixed precision where the CPU computes it natively (AVX-512 BF16,
-  # AMX), float32 elsewhere; x0.815 wall time, quality within the spread over seeds
-  # (docs/results.md, session 23). trainer.precision=fp32: the runs before session 23
-  precision: auto
+  # the paper's float32; trainer.precision=auto trains in bfloat16 where the CPU has it
+  # (wall time x0.82-1.0 here, offline v_exact 0.4-2.3 points lower; docs/results.md, session 23)
+  precision: fp32
   log_every: 50
