@@ -24,8 +24,6 @@ from typing import Literal
 
 import torch
 
-Precision = Literal["fp32", "bf16", "auto"]
-
 
 def native_bf16(device: torch.device) -> bool:
     """Whether ``device`` computes bfloat16 matrix products natively (not emulated)."""

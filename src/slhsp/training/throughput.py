@@ -60,10 +60,11 @@ def bare_step_rate(
     optimizer = training_mode(net, optim_cfg, trainer_cfg)
     params = [p for group in optimizer.param_groups for p in group["params"]]
     on_device = [to_device(batch, device) for batch in batches]
-    precision = resolve_precision(trainer_cfg.precision, torch.device(device))
+    where = torch.device(device)
+    precision = resolve_precision(trainer_cfg.precision, where)
 
     def step(batch: Any) -> torch.Tensor | float:
-        with training_precision(precision, torch.device(device)):
+        with training_precision(precision, where):
             out = loss_fn(net, batch)
         normalised_loss(out.total, out.count).backward()
         if optim_cfg.grad_clip > 0:
