@@ -12,7 +12,11 @@ mixed precision where the CPU computes it natively). A variant
 named ``name@SRC`` runs the ``slhsp`` package found in SRC (the ``src`` folder of another
 checkout, e.g. ``git worktree add ../before <commit>``), so one run can time two commits.
 
-Other work on the machine moves every figure: say what else was running.
+Other work on the machine moves every figure: say what else was running. This shared
+machine's speed also drifts by a quarter within an hour, so ``--rounds N`` trains the variants
+N times in turn (A B, then B A, ...): each variant's ``wall_s`` is then its median, ``walls`` lists
+every round, and ``ratio`` is the median over rounds of the wall time against the first
+variant's in the same round (a pair taken minutes apart, not half an hour).
 
     .venv/bin/python benchmarks/cpu_pipeline.py --train data/alfred/train.npz \\
         --valid-seen data/alfred/valid_seen.npz --valid-unseen data/alfred/valid_unseen.npz
@@ -21,6 +25,8 @@ Other work on the machine moves every figure: say what else was running.
     .venv/bin/python benchmarks/cpu_pipeline.py ... --json \\
         --variant sequential=trainer.parallel_describer=false --variant after=
     .venv/bin/python benchmarks/cpu_pipeline.py ... --variant before@../before/src= --variant after=
+    .venv/bin/python benchmarks/cpu_pipeline.py ... --rounds 2 --variant before@../before/src= \\
+        --variant after=
 """
 
 from __future__ import annotations
@@ -28,6 +34,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -98,6 +105,27 @@ def summary(result: dict[str, Any]) -> dict[str, Any]:
     return row
 
 
+def combined(results: dict[str, list[dict[str, Any]]]) -> dict[str, dict[str, Any]]:
+    """One row per variant from its rounds (in the order run): the first round's figures, the
+    median wall time, every round's wall time, and the median over rounds of the wall time's
+    ratio to the first variant's in the same round."""
+    first = next(iter(results.values()))
+    rows = {}
+    for name, rounds in results.items():
+        walls = [r["wall_s"] for r in rounds]
+        ratios = [r["wall_s"] / f["wall_s"] for r, f in zip(rounds, first, strict=True)]
+        rows[name] = {**rounds[0], "wall_s": round(statistics.median(walls), 1)}
+        rows[name]["ratio"] = round(statistics.median(ratios), 3)
+        if len(rounds) > 1:
+            rows[name]["walls"] = walls
+            rows[name]["same_quality"] = all(
+                {k: v for k, v in r.items() if "_em_" in k or "v_exact" in k}
+                == {k: v for k, v in rounds[0].items() if "_em_" in k or "v_exact" in k}
+                for r in rounds
+            )
+    return rows
+
+
 def main() -> None:
     """Train each variant, then print the table (or JSON)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -120,18 +148,23 @@ def main() -> None:
         help="an override for every variant, e.g. describer.max_steps=500",
     )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument(
+        "--rounds", type=int, default=1, help="train the variants this many times in turn"
+    )
     args = parser.parse_args()
+    if args.rounds < 1:
+        parser.error("--rounds must be at least 1")
     variants = args.variant or [parse_variant(v) for v in DEFAULT_VARIANTS]
-    rows = {}
+    results: dict[str, list[dict[str, Any]]] = {name: [] for name, _ in variants}
     with tempfile.TemporaryDirectory(prefix="slhsp-pipeline-") as scratch:
-        for name, overrides in variants:
-            print(f"{name}: training ({' '.join(overrides) or 'the preset'})", file=sys.stderr)
-            folder = Path(scratch) / f"{len(rows)}-{name.partition('@')[0]}"
-            rows[name] = summary(train_once(args, overrides, folder, source_env(name)))
-            print(f"{name}: {rows[name]['wall_s']} s", file=sys.stderr)
-    first = next(iter(rows.values()))["wall_s"]
-    for row in rows.values():
-        row["ratio"] = round(row["wall_s"] / first, 3)
+        for round_ in range(args.rounds):
+            order = list(enumerate(variants))  # every other round backwards: A B, B A, ...
+            for index, (name, overrides) in order if round_ % 2 == 0 else order[::-1]:
+                print(f"{name}: training ({' '.join(overrides) or 'the preset'})", file=sys.stderr)
+                folder = Path(scratch) / f"{round_}-{index}-{name.partition('@')[0]}"
+                results[name].append(summary(train_once(args, overrides, folder, source_env(name))))
+                print(f"{name}: {results[name][-1]['wall_s']} s", file=sys.stderr)
+    rows = combined(results)
     if args.json:
         print(json.dumps({"preset": args.preset, "seed": args.seed, "variants": rows}))
         return

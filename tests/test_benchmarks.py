@@ -16,6 +16,9 @@ import pytest
 import torch
 
 from slhsp.models.observation import CategoricalObservationEncoder
+from tests.training import fixtures
+
+synthetic_run = fixtures.synthetic_run
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -192,3 +195,41 @@ def test_plan_errors_splits_tasks_by_whether_the_plan_has_the_true_interactions(
     assert report["first_divergence"] == {"wrong:pick up": 1, "missing": 1}
     with pytest.raises(SystemExit, match="no task rows"):
         bench.read_tasks(_task_rows(tmp_path / "empty.jsonl", {}))
+
+
+def test_describer_validation_benchmark_batches_by_length_with_the_same_metrics(
+    tmp_path: Path, synthetic_run: Path
+) -> None:
+    from slhsp.data.store import save_episodes
+    from slhsp.training.synthetic import synthetic_episodes
+
+    store = tmp_path / "valid.npz"
+    save_episodes(store, synthetic_episodes(6, seed=3))
+    run = synthetic_run
+    out = subprocess.run(
+        [sys.executable, str(REPO / "benchmarks" / "describer_validation.py"), "--run", str(run),
+         "--split", str(store), "--repeats", "1", "--threads", "1", "--json"],
+        check=True, capture_output=True, text=True, timeout=300,
+    ).stdout  # fmt: skip
+    row = json.loads(out)
+    assert row["same_metrics"] is True and row["episodes"] == 6
+    assert row["ratio"] == row["by_length_s"] / row["query_order_s"] > 0
+
+
+def test_pipeline_rounds_pair_each_variant_with_the_first_of_its_round() -> None:
+    bench = _benchmark("cpu_pipeline")
+    quality = {"v_exact_valid_seen": 78.2, "describer_em_valid_seen": 21.85}
+    results = {
+        "before": [{"wall_s": 100.0, **quality}, {"wall_s": 200.0, **quality}],
+        "after": [
+            {"wall_s": 90.0, **quality},
+            {**quality, "wall_s": 170.0, "v_exact_valid_seen": 1.0},
+        ],
+    }
+    rows = bench.combined(results)
+    assert rows["before"]["ratio"] == 1.0 and rows["before"]["wall_s"] == 150.0
+    assert rows["after"]["ratio"] == round((0.9 + 0.85) / 2, 3)  # paired, not 130 / 150
+    assert rows["after"]["walls"] == [90.0, 170.0]
+    assert rows["before"]["same_quality"] and not rows["after"]["same_quality"]
+    single = bench.combined({"a": [{"wall_s": 10.0}], "b": [{"wall_s": 5.0}]})
+    assert single["b"] == {"wall_s": 5.0, "ratio": 0.5}

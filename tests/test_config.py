@@ -102,10 +102,17 @@ def test_a_preset_lays_its_values_over_its_base() -> None:
     assert plus.describer == cpu.describer and plus.prior == cpu.prior
     changed = {k for k, v in plus.model_dump().items() if v != cpu.model_dump()[k]}
     assert changed == {"data"}
-    # every preset trains in the paper's float32; bfloat16 is an override (trainer.precision)
+    # every preset trains the low level in the paper's float32; bfloat16 is an override
+    # (trainer.precision), except for the T5s of the cpu presets (describer, labeler: auto)
     for preset in ("paper", "cpu", "babyai", "demo", "tiny", "cpu-plus", "cpu-retrieval"):
-        assert load_config(preset).trainer.precision == "fp32"
+        config = load_config(preset)
+        assert config.trainer.precision == "fp32"
+        assert config.separator.precision is config.skills.precision is None
+        assert config.prior.precision is config.policy.precision is None
+        t5 = {config.describer.precision, config.labeler.precision}
+        assert t5 == ({"auto"} if preset.startswith("cpu") else {None}), preset
     assert load_config("cpu", ["trainer.precision=auto"]).trainer.precision == "auto"
+    assert load_config("cpu", ["describer.precision=fp32"]).describer.precision == "fp32"
 
 
 def test_a_file_base_is_found_beside_it_and_bad_bases_fail_clearly(tmp_path: Path) -> None:

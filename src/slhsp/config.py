@@ -113,6 +113,10 @@ class StageConfig(_Section):
         description="step budget: fewer epochs (decay epoch scaled alike) when epochs x "
         "batches per epoch would exceed it (None: no budget)",
     )
+    # not in the paper when set: this stage's training arithmetic, in place of trainer.precision
+    precision: Literal["fp32", "bf16", "auto"] | None = Field(
+        None, description="this stage's training arithmetic (None: trainer.precision)"
+    )
 
 
 class SeparatorConfig(StageConfig):

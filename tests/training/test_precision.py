@@ -10,7 +10,12 @@ import torch
 from slhsp.config import TrainerConfig
 from slhsp.models.blocks import GaussianHead
 from slhsp.training.checkpoint import CheckpointError
-from slhsp.training.precision import native_bf16, resolve_precision, training_precision
+from slhsp.training.precision import (
+    native_bf16,
+    resolve_precision,
+    stage_precision,
+    training_precision,
+)
 from tests.training import toy_problem as toy
 
 CPU = torch.device("cpu")
@@ -70,19 +75,39 @@ def test_checkpoint_of_another_precision_is_refused(tmp_path):
         toy.run_fit(tmp_path, precision="bf16")
 
 
-def test_every_stage_trains_in_bf16_and_records_it(tmp_path):
+def _tiny_run(folder, *overrides: str) -> None:
     from slhsp.config import load_config
     from slhsp.training.run import Spaces
     from slhsp.training.stages import run_stages
     from slhsp.training.synthetic import SPACE, SPEC, synthetic_episodes
 
-    config = load_config(
-        "tiny", ["trainer.precision=bf16", "data.seg_percent=50", "data.ann_percent=50"]
-    )
+    config = load_config("tiny", [*overrides, "data.seg_percent=50", "data.ann_percent=50"])
     run_stages(
-        config, tmp_path, train=synthetic_episodes(16, seed=0),
+        config, folder, train=synthetic_episodes(16, seed=0),
         valid={"valid": synthetic_episodes(4, seed=1)}, spaces=Spaces(SPEC, SPACE),
     )  # fmt: skip
+
+
+def test_a_stages_own_precision_takes_the_place_of_the_trainers(tmp_path):
+    assert stage_precision(None, "auto") == "auto"
+    assert stage_precision("fp32", "bf16") == "fp32"
+    _tiny_run(tmp_path, "trainer.precision=fp32", "describer.precision=bf16")
+    for stage, expected in (("separator", "fp32"), ("skills", "fp32"), ("describer", "bf16")):
+        done = json.loads((tmp_path / stage / "done.json").read_text())
+        assert done["precision"] == expected, stage
+        assert done["optim"]["precision"] == ("bf16" if stage == "describer" else None), stage
+    with pytest.raises(ValueError, match="precision"):
+        load_config_with("describer.precision=fp16")
+
+
+def load_config_with(*overrides: str):
+    from slhsp.config import load_config
+
+    return load_config("tiny", list(overrides))
+
+
+def test_every_stage_trains_in_bf16_and_records_it(tmp_path):
+    _tiny_run(tmp_path, "trainer.precision=bf16")
     for stage in ("separator", "skills", "prior", "describer"):
         done = json.loads((tmp_path / stage / "done.json").read_text())
         assert done["precision"] == "bf16", stage

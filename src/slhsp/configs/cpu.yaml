@@ -51,6 +51,10 @@ describer:
   d_ff: 256
   max_new_tokens: 32
   max_steps: 4100
+  # not the paper's float32: bfloat16 where the CPU computes it natively (else float32), so that
+  # the describer's process is no longer the pipeline's longer one; its exact match stays within
+  # the spread over seeds, and no other stage changes (docs/results.md, session 24)
+  precision: auto
 # the baselines' own sections: their policy is optimised as the skill decoder is, their
 # labeler is a T5 sized and optimised as the describer is (what the paper's comparison needs)
 policy:
@@ -71,10 +75,11 @@ labeler:
   d_ff: 256
   max_new_tokens: 32
   max_steps: 4100
+  precision: auto  # as the describer
 trainer:
   checkpoint_every: 500
   parallel_describer: true  # the describer trains in a second process (2+ cores)
-  # the paper's float32; trainer.precision=auto trains in bfloat16 where the CPU has it
-  # (wall time x0.82-1.0 here, offline v_exact 0.4-2.3 points lower; docs/results.md, session 23)
+  # the other stages train in the paper's float32; trainer.precision=auto trains all of them in
+  # bfloat16 where the CPU has it (offline v_exact 0.4-2.3 points lower; results.md, session 23)
   precision: fp32
   log_every: 50

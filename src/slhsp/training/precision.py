@@ -11,7 +11,9 @@
 - ``auto``: ``bf16`` where the device computes bfloat16 natively (a CPU with AVX-512 BF16 or
   AMX, as oneDNN reports it; a CUDA device that supports it), else ``fp32``.
 
-Only training steps use it: every evaluation and the agent run in float32. A stage resolves it
+A stage's own ``precision`` (``describer.precision``, ...; ``null``, the default: none) takes
+the place of ``trainer.precision`` for that stage (:func:`stage_precision`). Only training
+steps use it: every evaluation and the agent run in float32. A stage resolves it
 once and records the result in its ``done.json``; a checkpoint of one precision does not resume
 under another.
 """
@@ -43,6 +45,11 @@ def resolve_precision(precision: str, device: torch.device) -> Literal["fp32", "
     if precision not in ("fp32", "bf16"):
         raise ValueError(f"trainer.precision: {precision!r}; expected fp32, bf16 or auto")
     return precision  # type: ignore[return-value]
+
+
+def stage_precision(stage_precision: str | None, trainer_precision: str) -> str:
+    """The precision setting a stage trains with: its own where set, else the trainer's."""
+    return stage_precision if stage_precision is not None else trainer_precision
 
 
 @contextlib.contextmanager

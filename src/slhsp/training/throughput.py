@@ -20,7 +20,7 @@ import torch
 
 from slhsp.config import StageConfig, TrainerConfig, load_config
 from slhsp.data.batching import epoch_batches
-from slhsp.training.precision import resolve_precision, training_precision
+from slhsp.training.precision import resolve_precision, stage_precision, training_precision
 from slhsp.training.run import Spaces
 from slhsp.training.stages import Run, prepare_run
 from slhsp.training.synthetic import SPACE, SPEC, synthetic_episodes
@@ -61,7 +61,8 @@ def bare_step_rate(
     params = [p for group in optimizer.param_groups for p in group["params"]]
     on_device = [to_device(batch, device) for batch in batches]
     where = torch.device(device)
-    precision = resolve_precision(trainer_cfg.precision, where)
+    chosen = stage_precision(optim_cfg.precision, trainer_cfg.precision)
+    precision = resolve_precision(chosen, where)
 
     def step(batch: Any) -> torch.Tensor | float:
         with training_precision(precision, where):

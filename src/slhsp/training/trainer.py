@@ -65,7 +65,7 @@ from slhsp.models.dropout import use_fast_dropout
 from slhsp.models.loss import LossOutput, Number
 from slhsp.training import checkpoint, distributed
 from slhsp.training.checkpoint import CheckpointError
-from slhsp.training.precision import resolve_precision, training_precision
+from slhsp.training.precision import resolve_precision, stage_precision, training_precision
 
 # A metric is a sum over the batch's units (divided by the unit count when logged) or a pair
 # (sum, denominator) for metrics with their own denominator (e.g. accuracy on interaction steps).
@@ -448,7 +448,9 @@ class _StageRun:
             torch.set_num_threads(job.trainer.num_threads)
         seed_everything(job.seed, self.device)
         self.model.to(self.device)
-        self.precision = resolve_precision(job.trainer.precision, self.device)
+        self.precision = resolve_precision(
+            stage_precision(self.optim.precision, job.trainer.precision), self.device
+        )
         self.optimizer = training_mode(self.model, self.optim, job.trainer)
         self.params = [p for group in self.optimizer.param_groups for p in group["params"]]
         self.step = 0  # optimisation steps done

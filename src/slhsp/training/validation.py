@@ -306,13 +306,9 @@ def describer_metrics(
         for e in episodes
         for j in range(len(e.subtasks) + 1)
     ]
-    predicted: list[str | None] = []
-    for start in range(0, len(queries), batch_size):
-        chunk = queries[start : start + batch_size]
-        predicted += describer.next_instructions(
-            [g for g, _ in chunk], [p for _, p in chunk],
-            groundings=contexts[start : start + batch_size],
-        )  # fmt: skip
+    predicted = next_instructions_by_length(
+        describer, [g for g, _ in queries], [p for _, p in queries], contexts, batch_size
+    )
     kinds = [
         e.subtasks[j].kind if j < len(e.subtasks) else None
         for e in episodes
@@ -389,19 +385,38 @@ def free_running_plans(
     for _ in range(max_subtasks):
         if not open_rows:
             break
-        still = []
-        for start in range(0, len(open_rows), batch_size):
-            rows = open_rows[start : start + batch_size]
-            texts = describer.next_instructions(
-                [goals[i] for i in rows], [plans[i] for i in rows],
-                groundings=[context(i, len(plans[i])) for i in rows],
-            )  # fmt: skip
-            for row, text in zip(rows, texts, strict=True):
-                if text is not None:
-                    plans[row].append(text)
-                    still.append(row)
-        open_rows = still
+        texts = next_instructions_by_length(
+            describer, [goals[i] for i in open_rows], [plans[i] for i in open_rows],
+            [context(i, len(plans[i])) for i in open_rows], batch_size,
+        )  # fmt: skip
+        for row, text in zip(open_rows, texts, strict=True):
+            if text is not None:
+                plans[row].append(text)
+        open_rows = [row for row, text in zip(open_rows, texts, strict=True) if text is not None]
     return plans
+
+
+def next_instructions_by_length(
+    describer: InstructionWriter,
+    goals: Sequence[str],
+    previous: Sequence[Sequence[str]],
+    groundings: Sequence[Grounding | None],
+    batch_size: int,
+) -> list[str | None]:
+    """``describer.next_instructions`` of every query, in the queries' order, decoded in
+    batches of queries of similar input length (less padding for the encoder to read)."""
+    size = [len(g) + sum(len(p) + 3 for p in prev) for g, prev in zip(goals, previous, strict=True)]
+    order = sorted(range(len(goals)), key=size.__getitem__)
+    predicted: list[str | None] = [None] * len(goals)
+    for start in range(0, len(order), batch_size):
+        rows = order[start : start + batch_size]
+        texts = describer.next_instructions(
+            [goals[i] for i in rows], [previous[i] for i in rows],
+            groundings=[groundings[i] for i in rows],
+        )  # fmt: skip
+        for row, text in zip(rows, texts, strict=True):
+            predicted[row] = text
+    return predicted
 
 
 def _same(predicted: str | None, target: str | None) -> bool:
