@@ -233,3 +233,33 @@ def test_pipeline_rounds_pair_each_variant_with_the_first_of_its_round() -> None
     assert rows["before"]["same_quality"] and not rows["after"]["same_quality"]
     single = bench.combined({"a": [{"wall_s": 10.0}], "b": [{"wall_s": 5.0}]})
     assert single["b"] == {"wall_s": 5.0, "ratio": 0.5}
+
+
+def test_decoder_on_prior_fine_tunes_the_decoder_and_writes_a_loadable_run(
+    tmp_path: Path, synthetic_run: Path
+) -> None:
+    from slhsp.data.store import save_episodes
+    from slhsp.training.run import load_models
+    from slhsp.training.synthetic import synthetic_episodes
+
+    train, valid = tmp_path / "train.npz", tmp_path / "valid.npz"
+    save_episodes(train, synthetic_episodes(48, seed=0))  # the fixture's train episodes
+    save_episodes(valid, synthetic_episodes(12, seed=1))
+    out = tmp_path / "tuned"
+    command = [
+        sys.executable, str(REPO / "benchmarks" / "decoder_on_prior.py"), "--run",
+        str(synthetic_run), "--train", str(train), "--split", str(valid), "--steps", "4",
+        "--batch-size", "4", "--lr", "0.01", "--threads", "1", "--out", str(out), "--json",
+    ]  # fmt: skip
+    done = subprocess.run(command, check=True, capture_output=True, text=True, timeout=300)
+    row = json.loads(done.stdout)
+    assert row["trajectories"] > 0 and row["steps"] == 4
+    assert set(row["before"]["valid"]) == set(row["after"]["valid"]) >= {"exact_accuracy"}
+    tuned = load_models(out, stages=("skills",)).skills  # the new weights pass their checksum
+    original = load_models(synthetic_run, stages=("skills",)).skills
+    changed = [
+        name for (name, a), (_, b) in zip(
+            tuned.state_dict().items(), original.state_dict().items(), strict=True
+        ) if not torch.equal(a, b)
+    ]  # fmt: skip
+    assert changed and not any(name.startswith("encoder.") for name in changed)
