@@ -6,9 +6,10 @@ each stage's own time (``metrics.json``; with the describer in a second process 
 overlap, so they need not add up), peak RSS, and the quality figures the change must keep:
 the prior's offline exact match with plan texts (``v_exact`` at training time) and the
 describer's exact match, on each validation split. The last column is the wall time's ratio to
-the first variant's. Variants are ``name=override,override``; the default compares float32
-training (``fp32``, as the presets train) with ``trainer.precision=auto`` (``auto``: bfloat16
-mixed precision where the CPU computes it natively). A variant
+the first variant's. Variants are ``name=override,override``; the default compares every stage
+in float32 (``fp32``, as the ``paper`` preset trains) with the preset as it is (``preset``: the
+``cpu`` preset trains its describer with ``describer.precision: auto``, bfloat16 mixed
+precision where the CPU computes it natively, and the other stages in float32). A variant
 named ``name@SRC`` runs the ``slhsp`` package found in SRC (the ``src`` folder of another
 checkout, e.g. ``git worktree add ../before <commit>``), so one run can time two commits.
 
@@ -21,7 +22,7 @@ variant's in the same round (a pair taken minutes apart, not half an hour).
     .venv/bin/python benchmarks/cpu_pipeline.py --train data/alfred/train.npz \\
         --valid-seen data/alfred/valid_seen.npz --valid-unseen data/alfred/valid_unseen.npz
     .venv/bin/python benchmarks/cpu_pipeline.py ... --json --seed 1 \\
-        --variant fp32=trainer.precision=fp32 --variant bf16=trainer.precision=bf16
+        --variant fp32=describer.precision=fp32 --variant bf16=trainer.precision=bf16
     .venv/bin/python benchmarks/cpu_pipeline.py ... --json \\
         --variant sequential=trainer.parallel_describer=false --variant after=
     .venv/bin/python benchmarks/cpu_pipeline.py ... --variant before@../before/src= --variant after=
@@ -44,7 +45,10 @@ from typing import Any
 
 SLHSP = [sys.executable, "-c", "from slhsp.cli import main; main()"]
 STAGES = ("separator", "segment", "skills", "prior", "describer")
-DEFAULT_VARIANTS = ("fp32=trainer.precision=fp32", "auto=trainer.precision=auto")
+DEFAULT_VARIANTS = (
+    "fp32=trainer.precision=fp32,describer.precision=fp32,labeler.precision=fp32",
+    "preset=",
+)
 
 
 def parse_variant(text: str) -> tuple[str, list[str]]:
@@ -139,7 +143,7 @@ def main() -> None:
         action="append",
         type=parse_variant,
         default=None,
-        help="name=override,override (repeatable; default: before, after)",
+        help="name=override,override (repeatable; default: fp32, preset)",
     )
     parser.add_argument(
         "--override",
