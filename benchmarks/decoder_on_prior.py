@@ -35,7 +35,7 @@ from slhsp.models.skills import action_nll
 from slhsp.training.checkpoint import file_sha256, read_json, save_weights, write_json
 from slhsp.training.examples import SkillExample, collate_skills, ends_of, steps_of
 from slhsp.training.run import RunModels, load_models
-from slhsp.training.stages import one_per_trajectory
+from slhsp.training.stages import one_per_trajectory, per_episode
 from slhsp.training.validation import decoder_metrics, prior_means
 
 EVAL_BATCH = 64
@@ -47,12 +47,7 @@ def prior_skill_means(models: RunModels, episodes: Sequence[Episode]) -> list[np
     limit = models.config.model.max_text_tokens
     texts = [s.plan_text or "" for e in episodes for s in e.subtasks]
     ids = [tuple(row) for row in encode_texts(models.tokenizer, texts, limit)]
-    flat = prior_means(models.prior, ids, 256, "cpu")
-    grouped, offset = [], 0
-    for episode in episodes:
-        grouped.append(np.stack(flat[offset : offset + len(episode.subtasks)]))
-        offset += len(episode.subtasks)
-    return grouped
+    return per_episode(prior_means(models.prior, ids, 256, "cpu"), episodes)
 
 
 def exact_by_kind(models: RunModels, episodes: Sequence[Episode]) -> dict[str, float]:

@@ -781,9 +781,9 @@ def prior_stage(run: Run) -> None:
         starts = [o for e in episodes for o in start_observations(e)]
         for name, text_of in (("plan", _plan_text), ("human", _human_text)):
             texts = [run.text_ids(text_of(s)) for e in episodes for s in e.subtasks]
-            means = prior_means(prior, texts, EVAL_BATCH, run.device, starts)
+            means = per_episode(prior_means(prior, texts, EVAL_BATCH, run.device, starts), episodes)
             out[f"kl_{name}"] = prior_kl(prior, texts, flat, EVAL_BATCH, run.device, starts)
-            out[f"z_from_prior_{name}"] = _decoder(run, skills, episodes, _regroup(means, episodes))
+            out[f"z_from_prior_{name}"] = _decoder(run, skills, episodes, means)
         out["z_from_q"] = _decoder(run, skills, episodes, [m for m, _ in posteriors])
         return out
 
@@ -821,7 +821,8 @@ def _human_text(subtask: Any) -> str:
     return subtask.instruction or subtask.plan_text or ""
 
 
-def _regroup(flat: Sequence[np.ndarray], episodes: Sequence[Episode]) -> list[np.ndarray]:
+def per_episode(flat: Sequence[np.ndarray], episodes: Sequence[Episode]) -> list[np.ndarray]:
+    """Per-subtask vectors of all ``episodes`` in order, stacked per episode ([J, Z] each)."""
     grouped, offset = [], 0
     for episode in episodes:
         count = len(episode.subtasks)
