@@ -8,8 +8,8 @@ the prior's offline exact match with plan texts (``v_exact`` at training time) a
 describer's exact match, on each validation split. The last column is the wall time's ratio to
 the first variant's. Variants are ``name=override,override``; the default compares every stage
 in float32 (``fp32``, as the ``paper`` preset trains) with the preset as it is (``preset``: the
-``cpu`` preset trains its describer with ``describer.precision: auto``, bfloat16 mixed
-precision where the CPU computes it natively, and the other stages in float32). A variant
+``cpu`` preset trains its describer and its skill prior with ``precision: auto``, bfloat16
+mixed precision where the CPU computes it natively, and the other stages in float32). A variant
 named ``name@SRC`` runs the ``slhsp`` package found in SRC (the ``src`` folder of another
 checkout, e.g. ``git worktree add ../before <commit>``), so one run can time two commits.
 
@@ -46,7 +46,7 @@ from typing import Any
 SLHSP = [sys.executable, "-c", "from slhsp.cli import main; main()"]
 STAGES = ("separator", "segment", "skills", "prior", "describer")
 DEFAULT_VARIANTS = (
-    "fp32=trainer.precision=fp32,describer.precision=fp32,labeler.precision=fp32",
+    "fp32=trainer.precision=fp32,describer.precision=fp32,labeler.precision=fp32,prior.precision=fp32",
     "preset=",
 )
 

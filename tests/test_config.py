@@ -102,15 +102,15 @@ def test_a_preset_lays_its_values_over_its_base() -> None:
     assert plus.describer == cpu.describer and plus.prior == cpu.prior
     changed = {k for k, v in plus.model_dump().items() if v != cpu.model_dump()[k]}
     assert changed == {"data"}
-    # every preset trains the low level in the paper's float32; bfloat16 is an override
-    # (trainer.precision), except for the T5s of the cpu presets (describer, labeler: auto)
+    # every preset trains the separator and the skill VAE in the paper's float32; bfloat16 is an
+    # override (trainer.precision), except for the cpu presets' T5s and skill prior (auto)
     for preset in ("paper", "cpu", "babyai", "demo", "tiny", "cpu-plus", "cpu-retrieval"):
         config = load_config(preset)
         assert config.trainer.precision == "fp32"
         assert config.separator.precision is config.skills.precision is None
-        assert config.prior.precision is config.policy.precision is None
-        t5 = {config.describer.precision, config.labeler.precision}
-        assert t5 == ({"auto"} if preset.startswith("cpu") else {None}), preset
+        assert config.policy.precision is None
+        own = {config.describer.precision, config.labeler.precision, config.prior.precision}
+        assert own == ({"auto"} if preset.startswith("cpu") else {None}), preset
     assert load_config("cpu", ["trainer.precision=auto"]).trainer.precision == "auto"
     assert load_config("cpu", ["describer.precision=fp32"]).describer.precision == "fp32"
 

@@ -39,6 +39,10 @@ prior:
   lr_final: 0.0001
   decay_epoch: 15
   max_steps: 4400
+  # not the paper's float32: bfloat16 where the CPU computes it natively (else float32), as the
+  # describer; the skill prior ends the pipeline's longer process. Offline v_exact moves by
+  # +0.02 to +0.06 points on seeds 0-2 (docs/results.md, session 25)
+  precision: auto
 describer:
   epochs: 8
   batch_size: 32
@@ -79,7 +83,8 @@ labeler:
 trainer:
   checkpoint_every: 500
   parallel_describer: true  # the describer trains in a second process (2+ cores)
-  # the other stages train in the paper's float32; trainer.precision=auto trains all of them in
-  # bfloat16 where the CPU has it (offline v_exact 0.4-2.3 points lower; results.md, session 23)
+  # the separator and the skill VAE train in the paper's float32 (in bfloat16 they cost offline
+  # v_exact 0.4-2.3 points: results.md, sessions 23 and 25); trainer.precision=auto trains every
+  # stage in bfloat16 where the CPU has it
   precision: fp32
   log_every: 50
