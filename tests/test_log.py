@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import json
 import logging
+from pathlib import Path
 
 import pytest
 
 from slhsp import log
+from tests.training import fixtures
 
 
 def test_library_messages_go_to_the_slhsp_logger(
@@ -52,3 +55,25 @@ def test_the_command_sets_the_level_quiet_default_verbose(tmp_path) -> None:
                                                        str(store)]).output  # fmt: skip
     handlers = [h for h in logging.getLogger("slhsp").handlers if type(h).__name__ == "_Stderr"]
     assert len(handlers) == 1  # one handler, however often the command ran
+
+
+babyai_stores = fixtures.babyai_stores
+
+
+def test_quiet_leaves_only_the_result_on_the_command_line(
+    babyai_stores: tuple[Path, Path], tmp_path: Path
+) -> None:
+    from typer.testing import CliRunner
+
+    from slhsp.cli import app
+
+    train, valid = babyai_stores
+    command = ["train", "--config", "tiny", "--out", str(tmp_path / "run"), f"data.train={train}",
+               f"data.valid.valid={valid}", "trainer.num_threads=1",
+               "trainer.progress=false"]  # fmt: skip
+    quiet = CliRunner().invoke(app, ["-q", *command])
+    assert quiet.exit_code == 0, quiet.output
+    assert quiet.stderr == ""  # the stages' lines are info: -q shows warnings and errors only
+    assert json.loads(quiet.stdout)["skills"]  # the metrics, on stdout
+    again = CliRunner().invoke(app, command)  # the default level shows them (finished stages)
+    assert again.exit_code == 0 and "done in" in again.stderr

@@ -8,6 +8,7 @@ import typer
 
 from slhsp.cli.errors import fail, user_errors
 from slhsp.cli.options import layout_option, resolve_workers, workers_option, writable_output
+from slhsp.log import info as log_info
 
 
 def register(app: typer.Typer) -> None:
@@ -50,7 +51,7 @@ def make(
             split, out, str(root) if root else None, resolve_workers(workers), progress, values,
             layout,
         )
-        lines = spec.build_data(request, lambda line: typer.echo(line, err=True))
+        lines = spec.build_data(request, log_info)
     for line in lines:
         typer.echo(line)
     typer.echo(f"wrote {out}")

@@ -8,6 +8,7 @@ import typer
 
 from slhsp.cli.errors import user_errors
 from slhsp.cli.options import resolve_workers, workers_option
+from slhsp.log import info as say
 
 
 def register(app: typer.Typer) -> None:
@@ -34,9 +35,6 @@ def demo(
     from slhsp.experiments.demo import DEMO, demo_setup
     from slhsp.experiments.sweep import run_experiment
     from slhsp.training.run import RunError
-
-    def say(line: str) -> None:
-        typer.echo(line, err=True)
 
     errors = (ConfigError, RunError, EpisodeStoreError, EvaluationError, ValueError, OSError)
     with user_errors(*errors):

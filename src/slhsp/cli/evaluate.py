@@ -9,6 +9,7 @@ import typer
 
 from slhsp.cli.errors import fail, user_errors
 from slhsp.cli.options import batch_size_option, limit_option, resolve_workers, workers_option
+from slhsp.log import info as log_info
 
 ROOT_HELP = "ALFRED data root (holds json_2.1.0/ and layouts/); default: $SLHSP_ALFRED"
 
@@ -120,5 +121,5 @@ def evaluate(
     command = shlex.join(words + list(overrides or []))
     errors = (EvaluationError, ConfigError, RunError, EpisodeStoreError, FileNotFoundError)
     with user_errors(*errors, ValueError, OSError):
-        report = evaluate_run(run, options, command, log=lambda line: typer.echo(line, err=True))
+        report = evaluate_run(run, options, command, log=log_info)
     typer.echo(markdown(report))

@@ -10,6 +10,7 @@ import typer
 
 from slhsp.cli.errors import user_errors
 from slhsp.cli.options import limit_option, resolve_workers, workers_option
+from slhsp.log import info as say
 
 if TYPE_CHECKING:
     from slhsp.experiments.launchers import RayLauncher, SubmititLauncher
@@ -105,9 +106,6 @@ def experiment(
         run_experiment,
     )
     from slhsp.training.run import RunError
-
-    def say(line: str) -> None:
-        typer.echo(line, err=True)
 
     errors = (ConfigError, RunError, EpisodeStoreError, EvaluationError, LauncherError)
     with user_errors(*errors, ValueError, OSError):

@@ -10,6 +10,7 @@ import typer
 
 from slhsp.cli.errors import fail, user_errors
 from slhsp.cli.options import writable_output
+from slhsp.log import info as log_info
 
 
 def register(app: typer.Typer) -> None:
@@ -56,14 +57,10 @@ def train(
     from slhsp.config import ConfigError, load_config
     from slhsp.data.store import EpisodeStoreError
     from slhsp.methods import train_method
-    from slhsp.training.run import RunError
-
-    def log(line: str) -> None:
-        typer.echo(line, err=True)
-
     from slhsp.training.checkpoint import CheckpointError
     from slhsp.training.distributed import launched_world_size
     from slhsp.training.lock import RunBusy, run_lock
+    from slhsp.training.run import RunError
 
     errors = (ConfigError, RunError, EpisodeStoreError, CheckpointError, FileNotFoundError)
     with user_errors(*errors, ValueError, OSError):
@@ -78,8 +75,8 @@ def train(
                     from slhsp.methods import find_method
                     from slhsp.training.reuse import reuse_stages
 
-                    reuse_stages(reuse_from, out, resolved, find_method(resolved.method), log)
-                metrics = train_method(resolved, out, wanted, log=log)
+                    reuse_stages(reuse_from, out, resolved, find_method(resolved.method), log_info)
+                metrics = train_method(resolved, out, wanted, log=log_info)
         except RunBusy as busy:
             fail(
                 f"{out} is in use by {busy.holder} (another `slhsp train` or sweep); wait for "

@@ -97,7 +97,8 @@ def _relay(logs: Any) -> None:
         record = logs.get()
         if record is None:
             return
-        LOGGER.handle(record)
+        if LOGGER.isEnabledFor(record.levelno):  # the parent's level (`slhsp -q`) applies
+            LOGGER.handle(record)
 
 
 def _describer_main(config: dict[str, Any], folder: str, logs: Any, results: Any) -> None:
