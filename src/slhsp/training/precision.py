@@ -47,9 +47,9 @@ def resolve_precision(precision: str, device: torch.device) -> Literal["fp32", "
     return precision  # type: ignore[return-value]
 
 
-def stage_precision(stage_precision: str | None, trainer_precision: str) -> str:
+def stage_precision(own: str | None, trainer: str) -> str:
     """The precision setting a stage trains with: its own where set, else the trainer's."""
-    return stage_precision if stage_precision is not None else trainer_precision
+    return own if own is not None else trainer
 
 
 @contextlib.contextmanager

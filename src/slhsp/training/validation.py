@@ -389,10 +389,12 @@ def free_running_plans(
             describer, [goals[i] for i in open_rows], [plans[i] for i in open_rows],
             [context(i, len(plans[i])) for i in open_rows], batch_size,
         )  # fmt: skip
+        still = []
         for row, text in zip(open_rows, texts, strict=True):
             if text is not None:
                 plans[row].append(text)
-        open_rows = [row for row, text in zip(open_rows, texts, strict=True) if text is not None]
+                still.append(row)
+        open_rows = still
     return plans
 
 
