@@ -214,8 +214,21 @@ class DescriberConfig(StageConfig):
         False, description="read and write the goal's objects as placeholders (ALFRED, BabyAI)"
     )
 
+    # not in the paper ("input" = the paper's input, goal and instructions so far joined): the
+    # T5's encoder reads the goal alone and its decoder writes the whole plan, so the
+    # instructions so far are the decoder's own earlier tokens. The same pi_de(g_j | g_1:j-1, I),
+    # learnt from one example per plan (slhsp.models.plan_describer)
+    history: Literal["input", "decoder"] = Field(
+        "input", description="where the T5 reads the instructions so far: input or decoder"
+    )
+
     @model_validator(mode="after")
     def _retrieval_is_open_loop(self) -> DescriberConfig:
+        if self.history == "decoder" and (self.grounded or self.kind == "retrieval"):
+            raise ValueError(
+                "describer.history=decoder is a T5 that reads the goal alone: set "
+                "describer.grounded=false and describer.kind=t5 (or describer.history=input)"
+            )
         if self.kind == "retrieval" and self.grounded:
             raise ValueError(
                 "describer.kind=retrieval plans from the goal and the plan so far only: "

@@ -265,9 +265,7 @@ class Describer(nn.Module):
         if not goals:
             return []
         contexts = list(groundings) if groundings is not None else [None] * len(goals)
-        inputs = [
-            self.input_ids(g, p, c) for g, p, c in zip(goals, previous, contexts, strict=True)
-        ]
+        inputs = self._queries(goals, previous, contexts)
         slots = [self.slots(g) for g in goals]
         banned = [unfilled_placeholders(self.tokenizer, s, self.delexicalize) for s in slots]
         generated = self._generate(inputs, sample, banned=banned)
@@ -284,6 +282,15 @@ class Describer(nn.Module):
                 texts[i] = next((t for t in filled if t != avoided[i]), None)
         return texts
 
+    def _queries(
+        self,
+        goals: Sequence[str],
+        previous: Sequence[Sequence[str]],
+        contexts: Sequence[Grounding | None],
+    ) -> list:
+        """What ``_generate`` reads per episode: its input ids."""
+        return [self.input_ids(g, p, c) for g, p, c in zip(goals, previous, contexts, strict=True)]
+
     def _filled(self, text: str | None, slots: tuple[Slot, ...]) -> str | None:
         """``text`` with its placeholders filled back (as it is where not delexicalised)."""
         if text is None or not self.delexicalize or self.lexicon is None:
@@ -296,9 +303,11 @@ class Describer(nn.Module):
         sample: bool,
         beams: int = 1,
         banned: list[list[int]] | None = None,
+        prefix: list[list[int]] | None = None,
     ) -> list[str | None]:
         """``beams`` candidate texts per input, best first (greedy when 1, unless ``sample``),
-        never writing the token ids ``banned`` for that input."""
+        never writing the token ids ``banned`` for that input; each continues the decoder
+        tokens ``prefix`` (the same length in every row; none: a text of its own)."""
         device = next(self.model.parameters()).device
         processors = LogitsProcessorList()
         if banned and any(banned):
@@ -313,14 +322,16 @@ class Describer(nn.Module):
             eos_token_id=[self.eos_id, self.end_id],
             pad_token_id=self.pad_id,
         )
+        start = [[generation.decoder_start_token_id, *row] for row in prefix or [[]] * len(inputs)]
         out = self.model.generate(
             input_ids=batch["input_ids"].to(device),
             attention_mask=batch["attention_mask"].to(device),
+            decoder_input_ids=torch.tensor(start, device=device),
             generation_config=generation,
             logits_processor=processors,
         )
-        ends = (self.eos_id, self.end_id)
-        return [decoded_text(self.tokenizer, row[1:].tolist(), ends) for row in out]
+        ends, skip = (self.eos_id, self.end_id), len(start[0])
+        return [decoded_text(self.tokenizer, row[skip:].tolist(), ends) for row in out]
 
 
 def target_token_logits(

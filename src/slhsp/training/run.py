@@ -38,6 +38,7 @@ from slhsp.envs.grounding import ObservationReader
 from slhsp.envs.lexicon import Lexicon
 from slhsp.envs.spec import EnvSpec, SeenArguments
 from slhsp.models.describer import Describer
+from slhsp.models.plan_describer import describer_class
 from slhsp.models.planning import InstructionWriter
 from slhsp.models.prior import SkillPrior
 from slhsp.models.retrieval_describer import RetrievalDescriber
@@ -181,7 +182,7 @@ def describer_from_spec(folder: Path, config: DescriberConfig) -> Describer | Re
     """An untrained describer of ``config.kind`` shaped as the saved one (load weights next)."""
     if config.kind == "retrieval":
         return RetrievalDescriber.from_spec(folder, config)
-    return Describer.from_spec(folder, config)
+    return describer_class(config.history).from_spec(folder, config)
 
 
 def attach_environment(

@@ -57,6 +57,7 @@ from slhsp.log import info as log_info
 from slhsp.machine import anonymous_memory_mb, torch_threads
 from slhsp.methods import find_method
 from slhsp.models.describer import Describer
+from slhsp.models.plan_describer import PlanDescriber, describer_class
 from slhsp.models.planning import InstructionWriter
 from slhsp.models.prior import prior_of_batch
 from slhsp.models.retrieval_describer import RetrievalDescriber
@@ -855,6 +856,12 @@ def describer_examples(
     examples = []
     for episode in episodes:
         plans = [s.plan_text or "" for s in episode.subtasks]
+        if isinstance(describer, PlanDescriber):  # the whole plan is one target
+            target = describer.plan_target_ids(episode.goal, plans)
+            examples.append(
+                DescriberExample(tuple(describer.input_ids(episode.goal)), tuple(target))
+            )
+            continue
         read = describer.observation_reader
         groundings = expert_groundings(episode, read) if describer.grounded else None
         for j in range(len(plans) + 1):
@@ -937,7 +944,7 @@ def describer_job(run: Run) -> StageJob:
     cfg = run.config
     annotated = _annotated(run)
     seed_initialisation(run, "describer")
-    describer = Describer.build(cfg.describer, run.tokenizer)
+    describer = describer_class(cfg.describer.history).build(cfg.describer, run.tokenizer)
     attach_environment(describer, cfg, run.spaces.observation)
     _check_lexicon(describer, cfg)
     examples = describer_examples(describer, annotated, cfg.describer.retry_fraction, cfg.seed)

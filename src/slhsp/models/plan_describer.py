@@ -1,0 +1,92 @@
+"""A describer that writes the whole plan in its decoder (``describer.history=decoder``).
+
+Beyond the paper, whose T5 reads the goal and the instructions so far joined in one input
+(:class:`~slhsp.models.describer.Describer`): here the encoder reads the goal alone, and the
+decoder writes ``g_1 </s> g_2 </s> ... <eop> </s>``, so the instructions so far are its own
+earlier tokens. It is the same factorisation pi_de(g_j | g_1:j-1, I), written one instruction at
+a time at inference as before, but one training example covers a whole plan: the goal is
+encoded once per plan and every instruction once, where the paper's input encodes the goal and
+the growing plan again for each of its instructions.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from collections.abc import Sequence
+
+from slhsp.envs.grounding import Grounding
+from slhsp.models.describer import Describer
+
+
+class PlanDescriber(Describer):
+    """T5 whose encoder reads the goal and whose decoder continues the plan so far."""
+
+    def input_ids(
+        self, goal: str, previous: Sequence[str] = (), grounding: Grounding | None = None
+    ) -> list[int]:
+        """Token ids of the goal (its objects as placeholders where delexicalised)."""
+        ids = self.tokenizer(self._delexicalized(goal, self.slots(goal)))["input_ids"]
+        return (
+            ids[: self.max_input_tokens - 1] + ids[-1:] if len(ids) > self.max_input_tokens else ids
+        )
+
+    def prefix_ids(self, goal: str, previous: Sequence[str]) -> list[int]:
+        """The decoder's tokens before the next instruction: each instruction so far and its
+        end token; the oldest instructions are dropped until they fit ``max_input_tokens``."""
+        rows = [self.target_ids(p, goal) for p in previous]
+        while sum(map(len, rows)) > self.max_input_tokens and rows:
+            rows = rows[1:]
+        return [token for row in rows for token in row]
+
+    def plan_target_ids(self, goal: str, plan: Sequence[str]) -> list[int]:
+        """Training target: every instruction of ``plan``, then the end of plan (the
+        instructions beyond ``max_input_tokens`` are left out, the end of plan with them)."""
+        ids = self.prefix_ids(goal, [])
+        for instruction in plan:
+            row = self.target_ids(instruction, goal)
+            if len(ids) + len(row) > self.max_input_tokens:
+                return ids
+            ids += row
+        return ids + self.target_ids(None, goal)
+
+    def _queries(
+        self,
+        goals: Sequence[str],
+        previous: Sequence[Sequence[str]],
+        contexts: Sequence[Grounding | None],
+    ) -> list[tuple[list[int], list[int]]]:
+        """Per episode: the goal's ids and the decoder's ids so far."""
+        return [
+            (self.input_ids(g), self.prefix_ids(g, p)) for g, p in zip(goals, previous, strict=True)
+        ]
+
+    def _generate(
+        self,
+        inputs: list,
+        sample: bool,
+        beams: int = 1,
+        banned: list[list[int]] | None = None,
+        prefix: list[list[int]] | None = None,
+    ) -> list[str | None]:
+        """The texts that continue each episode's decoder ids, decoded in batches of equal
+        prefix length (``inputs``: ``_queries``'s pairs)."""
+        by_length: dict[int, list[int]] = defaultdict(list)
+        for i, (_, decoded) in enumerate(inputs):
+            by_length[len(decoded)].append(i)
+        texts: list[str | None] = [None] * (len(inputs) * beams)
+        for rows in by_length.values():
+            written = super()._generate(
+                [inputs[i][0] for i in rows],
+                sample,
+                beams,
+                [banned[i] for i in rows] if banned else None,
+                [inputs[i][1] for i in rows],
+            )
+            for k, i in enumerate(rows):
+                texts[i * beams : (i + 1) * beams] = written[k * beams : (k + 1) * beams]
+        return texts
+
+
+def describer_class(history: str) -> type[Describer]:
+    """The T5 describer that reads the instructions so far where ``history`` says."""
+    return PlanDescriber if history == "decoder" else Describer
