@@ -153,6 +153,9 @@ def main() -> None:
     )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument(
+        "--keep", type=Path, default=None, help="train the runs into this folder and keep them"
+    )
+    parser.add_argument(
         "--rounds", type=int, default=1, help="train the variants this many times in turn"
     )
     args = parser.parse_args()
@@ -160,7 +163,8 @@ def main() -> None:
         parser.error("--rounds must be at least 1")
     variants = args.variant or [parse_variant(v) for v in DEFAULT_VARIANTS]
     results: dict[str, list[dict[str, Any]]] = {name: [] for name, _ in variants}
-    with tempfile.TemporaryDirectory(prefix="slhsp-pipeline-") as scratch:
+    with tempfile.TemporaryDirectory(prefix="slhsp-pipeline-") as temporary:
+        scratch = args.keep or temporary
         for round_ in range(args.rounds):
             order = list(enumerate(variants))  # every other round backwards: A B, B A, ...
             for index, (name, overrides) in order if round_ % 2 == 0 else order[::-1]:

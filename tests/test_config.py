@@ -99,9 +99,14 @@ def test_a_preset_lays_its_values_over_its_base() -> None:
     assert plus.data.model_dump(exclude={"step_texts"}) == cpu.data.model_dump(
         exclude={"step_texts"}
     )
-    assert plus.describer == cpu.describer and plus.prior == cpu.prior
+    assert plus.prior == cpu.prior
+    # cpu's describer writes the plan in its decoder (session 26); cpu-plus keeps the paper's
+    # input and the step count it was measured with
+    before = {"history": "input", "epochs": 8, "decay_epoch": 6, "max_steps": 4100}
+    assert plus.describer == cpu.describer.model_copy(update=before)
+    assert cpu.describer.history == "decoder" and load_config("paper").describer.history == "input"
     changed = {k for k, v in plus.model_dump().items() if v != cpu.model_dump()[k]}
-    assert changed == {"data"}
+    assert changed == {"data", "describer"}
     # every preset trains the separator and the skill VAE in the paper's float32; bfloat16 is an
     # override (trainer.precision), except for the cpu presets' T5s and skill prior (auto)
     for preset in ("paper", "cpu", "babyai", "demo", "tiny", "cpu-plus", "cpu-retrieval"):

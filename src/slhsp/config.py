@@ -217,17 +217,18 @@ class DescriberConfig(StageConfig):
     # not in the paper ("input" = the paper's input, goal and instructions so far joined): the
     # T5's encoder reads the goal alone and its decoder writes the whole plan, so the
     # instructions so far are the decoder's own earlier tokens. The same pi_de(g_j | g_1:j-1, I),
-    # learnt from one example per plan (slhsp.models.plan_describer)
+    # learnt from one example per plan (slhsp.models.plan_describer). A retrieval describer
+    # has no T5 and ignores it
     history: Literal["input", "decoder"] = Field(
         "input", description="where the T5 reads the instructions so far: input or decoder"
     )
 
     @model_validator(mode="after")
     def _retrieval_is_open_loop(self) -> DescriberConfig:
-        if self.history == "decoder" and (self.grounded or self.kind == "retrieval"):
+        if self.history == "decoder" and self.grounded and self.kind == "t5":
             raise ValueError(
-                "describer.history=decoder is a T5 that reads the goal alone: set "
-                "describer.grounded=false and describer.kind=t5 (or describer.history=input)"
+                "describer.history=decoder is a T5 that reads the goal alone, with no grounding: "
+                "set describer.history=input for a grounded describer"
             )
         if self.kind == "retrieval" and self.grounded:
             raise ValueError(

@@ -106,6 +106,6 @@ def test_spec_round_trip_and_what_it_cannot_be(tmp_path: Path) -> None:
     describer.save_spec(tmp_path / "spec")
     assert isinstance(describer_from_spec(tmp_path / "spec", DECODER), PlanDescriber)
     assert type(describer_from_spec(tmp_path / "spec", SMALL)) is Describer
-    for other in ({"grounded": True}, {"kind": "retrieval"}):
-        with pytest.raises(ValueError, match="history=decoder"):
-            DescriberConfig(history="decoder", **other)
+    with pytest.raises(ValueError, match="history=input for a grounded"):
+        DescriberConfig(history="decoder", grounded=True)
+    DescriberConfig(history="decoder", kind="retrieval")  # no T5: a preset's choice it ignores

@@ -7,3 +7,10 @@
 base: cpu
 data:
   step_texts: templates  # the describer writes templates, the skill prior learns from them
+# the paper's describer input and cpu's describer before session 26, with which cpu-plus,
+# cpu-scene and cpu-retrieval were measured (cpu's own describer writes the plan in its decoder)
+describer:
+  history: input
+  epochs: 8
+  decay_epoch: 6
+  max_steps: 4100

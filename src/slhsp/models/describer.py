@@ -307,7 +307,7 @@ class Describer(nn.Module):
     ) -> list[str | None]:
         """``beams`` candidate texts per input, best first (greedy when 1, unless ``sample``),
         never writing the token ids ``banned`` for that input; each continues the decoder
-        tokens ``prefix`` (the same length in every row; none: a text of its own)."""
+        tokens ``prefix`` (none: a text of its own)."""
         device = next(self.model.parameters()).device
         processors = LogitsProcessorList()
         if banned and any(banned):
@@ -322,15 +322,19 @@ class Describer(nn.Module):
             eos_token_id=[self.eos_id, self.end_id],
             pad_token_id=self.pad_id,
         )
-        start = [[generation.decoder_start_token_id, *row] for row in prefix or [[]] * len(inputs)]
+        rows = [[generation.decoder_start_token_id, *row] for row in prefix or [[]] * len(inputs)]
+        skip = max(map(len, rows))  # shorter prefixes are padded on the left, and masked
+        start = [[self.pad_id] * (skip - len(row)) + row for row in rows]
+        shown = [[0] * (skip - len(row)) + [1] * len(row) for row in rows]
         out = self.model.generate(
             input_ids=batch["input_ids"].to(device),
             attention_mask=batch["attention_mask"].to(device),
             decoder_input_ids=torch.tensor(start, device=device),
+            decoder_attention_mask=torch.tensor(shown, device=device),
             generation_config=generation,
             logits_processor=processors,
         )
-        ends, skip = (self.eos_id, self.end_id), len(start[0])
+        ends = (self.eos_id, self.end_id)
         return [decoded_text(self.tokenizer, row[skip:].tolist(), ends) for row in out]
 
 

@@ -11,7 +11,6 @@ the growing plan again for each of its instructions.
 
 from __future__ import annotations
 
-from collections import defaultdict
 from collections.abc import Sequence
 
 from slhsp.envs.grounding import Grounding
@@ -68,23 +67,11 @@ class PlanDescriber(Describer):
         banned: list[list[int]] | None = None,
         prefix: list[list[int]] | None = None,
     ) -> list[str | None]:
-        """The texts that continue each episode's decoder ids, decoded in batches of equal
-        prefix length (``inputs``: ``_queries``'s pairs)."""
-        by_length: dict[int, list[int]] = defaultdict(list)
-        for i, (_, decoded) in enumerate(inputs):
-            by_length[len(decoded)].append(i)
-        texts: list[str | None] = [None] * (len(inputs) * beams)
-        for rows in by_length.values():
-            written = super()._generate(
-                [inputs[i][0] for i in rows],
-                sample,
-                beams,
-                [banned[i] for i in rows] if banned else None,
-                [inputs[i][1] for i in rows],
-            )
-            for k, i in enumerate(rows):
-                texts[i * beams : (i + 1) * beams] = written[k * beams : (k + 1) * beams]
-        return texts
+        """The texts that continue each episode's decoder ids (``inputs``: ``_queries``'s
+        pairs; the shorter plans so far are padded on the left and masked)."""
+        return super()._generate(
+            [goal for goal, _ in inputs], sample, beams, banned, [so_far for _, so_far in inputs]
+        )
 
 
 def describer_class(history: str) -> type[Describer]:
