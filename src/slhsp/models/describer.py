@@ -78,6 +78,11 @@ def describer_input(
     return f"{text} {grounding_text(grounding)}" if grounding is not None else text
 
 
+def _sizes_and_options(config: DescriberConfig) -> tuple[int, int, bool, bool]:
+    """A describer's constructor arguments after its T5 and tokenizer, from its config."""
+    return config.max_input_tokens, config.max_new_tokens, config.grounded, config.delexicalize
+
+
 class Describer(nn.Module):
     """T5 wrapper: teacher-forced logits for training, batched greedy planning at inference."""
 
@@ -142,14 +147,7 @@ class Describer(nn.Module):
                 decoder_start_token_id=tokenizer.pad_token_id,
             )
             model = T5ForConditionalGeneration(t5)
-        return cls(
-            model,
-            tokenizer,
-            config.max_input_tokens,
-            config.max_new_tokens,
-            config.grounded,
-            config.delexicalize,
-        )
+        return cls(model, tokenizer, *_sizes_and_options(config))
 
     def save_spec(self, folder: Path) -> None:
         """Write the T5 configuration and the tokenizer to ``folder`` (weights go elsewhere)."""
@@ -164,14 +162,7 @@ class Describer(nn.Module):
             raise FileNotFoundError(f"{folder}: no describer spec (config.json); train it first")
         t5 = T5Config.from_pretrained(str(folder), local_files_only=True)
         tokenizer = AutoTokenizer.from_pretrained(str(folder), local_files_only=True)
-        return cls(
-            T5ForConditionalGeneration(t5),
-            tokenizer,
-            config.max_input_tokens,
-            config.max_new_tokens,
-            config.grounded,
-            config.delexicalize,
-        )
+        return cls(T5ForConditionalGeneration(t5), tokenizer, *_sizes_and_options(config))
 
     # ---- text <-> ids -------------------------------------------------------------------
 
