@@ -45,23 +45,24 @@ prior:
   precision: auto
 describer:
   # not the paper's input (the goal and the instructions so far joined): the T5 reads the goal
-  # and its decoder writes the whole plan, one example per plan, 48 epochs (3216 steps) where the
-  # paper's input had 8 (4048 steps). Teacher-forced exact match 21.9 -> 31.2 (vs), 24.5 -> 36.3
-  # (vu), v_task with `pose` 11.8 -> 44.9 (vu), seed 0 (docs/results.md, session 26);
+  # and its decoder writes the whole plan, one example per plan, 40 epochs (2680 steps) where the
+  # paper's input had 8 (4048 steps). Teacher-forced exact match 21.9 -> 30.0 (vs), 24.5 -> 35.1
+  # (vu), v_task with `pose` 11.8 -> 40.2 (vu), seed 0 (docs/results.md, session 26); 48 epochs
+  # gain 2.8-4.7 points more but make the describer's process the pipeline's longer one (x1.09).
   # describer.history=input describer.epochs=8 describer.decay_epoch=6 describer.max_steps=4100
   # is the describer before it
   history: decoder
-  epochs: 48
+  epochs: 40
   batch_size: 32
   lr: 0.001
   lr_final: 0.0001
-  decay_epoch: 36
+  decay_epoch: 30
   d_model: 128
   n_layers: 2
   n_heads: 4
   d_ff: 256
   max_new_tokens: 32
-  max_steps: 3216
+  max_steps: 2680
   # not the paper's float32: bfloat16 where the CPU computes it natively (else float32), so that
   # the describer's process is no longer the pipeline's longer one; its exact match stays within
   # the spread over seeds, and no other stage changes (docs/results.md, session 24)
