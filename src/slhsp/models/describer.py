@@ -78,6 +78,11 @@ def describer_input(
     return f"{text} {grounding_text(grounding)}" if grounding is not None else text
 
 
+def clipped_ids(ids: list[int], limit: int) -> list[int]:
+    """``ids`` cut to ``limit`` tokens, keeping the last one (the end-of-sequence token)."""
+    return ids[: limit - 1] + ids[-1:] if len(ids) > limit else ids
+
+
 def _sizes_and_options(config: DescriberConfig) -> tuple[int, int, bool, bool]:
     """A describer's constructor arguments after its T5 and tokenizer, from its config."""
     return config.max_input_tokens, config.max_new_tokens, config.grounded, config.delexicalize
@@ -193,11 +198,7 @@ class Describer(nn.Module):
             text = describer_input(goal, previous, dropped, grounding if self.grounded else None)
             ids = self.tokenizer(text)["input_ids"]
             if len(ids) <= self.max_input_tokens or len(previous) <= 1:
-                return (
-                    ids[: self.max_input_tokens - 1] + ids[-1:]
-                    if len(ids) > self.max_input_tokens
-                    else ids
-                )
+                return clipped_ids(ids, self.max_input_tokens)
             previous, dropped = previous[1:], dropped + 1
 
     def target_ids(self, instruction: str | None, goal: str = "") -> list[int]:
@@ -206,7 +207,7 @@ class Describer(nn.Module):
         if instruction is None:
             return [self.end_id, self.eos_id]
         ids = self.tokenizer(self._delexicalized(instruction, self.slots(goal)))["input_ids"]
-        return ids[: self.max_new_tokens - 1] + ids[-1:] if len(ids) > self.max_new_tokens else ids
+        return clipped_ids(ids, self.max_new_tokens)
 
     # ---- training -----------------------------------------------------------------------
 

@@ -14,7 +14,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 from slhsp.envs.grounding import Grounding
-from slhsp.models.describer import Describer
+from slhsp.models.describer import Describer, clipped_ids
 
 
 class PlanDescriber(Describer):
@@ -25,9 +25,7 @@ class PlanDescriber(Describer):
     ) -> list[int]:
         """Token ids of the goal (its objects as placeholders where delexicalised)."""
         ids = self.tokenizer(self._delexicalized(goal, self.slots(goal)))["input_ids"]
-        return (
-            ids[: self.max_input_tokens - 1] + ids[-1:] if len(ids) > self.max_input_tokens else ids
-        )
+        return clipped_ids(ids, self.max_input_tokens)
 
     def prefix_ids(self, goal: str, previous: Sequence[str]) -> list[int]:
         """The decoder's tokens before the next instruction: each instruction so far and its
@@ -40,7 +38,7 @@ class PlanDescriber(Describer):
     def plan_target_ids(self, goal: str, plan: Sequence[str]) -> list[int]:
         """Training target: every instruction of ``plan``, then the end of plan (the
         instructions beyond ``max_input_tokens`` are left out, the end of plan with them)."""
-        ids = self.prefix_ids(goal, [])
+        ids: list[int] = []
         for instruction in plan:
             row = self.target_ids(instruction, goal)
             if len(ids) + len(row) > self.max_input_tokens:
