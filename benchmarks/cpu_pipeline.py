@@ -13,7 +13,10 @@ mixed precision where the CPU computes it natively, and the other stages in floa
 named ``name@SRC`` runs the ``slhsp`` package found in SRC (the ``src`` folder of another
 checkout, e.g. ``git worktree add ../before <commit>``), so one run can time two commits.
 
-Other work on the machine moves every figure: say what else was running. This shared
+Other work on the machine moves every figure: say what else was running. Before each training
+the benchmark waits (``--quiet-wait`` seconds at most) until other processes keep less than half
+a core busy (a training started beside other work gives its describer fewer threads, and is no
+reference), and records in ``busy_cores`` what they kept busy when it started. This shared
 machine's speed also drifts by a quarter within an hour, so ``--rounds N`` trains the variants
 N times in turn (A B, then B A, ...): each variant's ``wall_s`` is then its median, ``walls`` lists
 every round, and ``ratio`` is the median over rounds of the wall time against the first
@@ -42,6 +45,8 @@ import tempfile
 import time
 from pathlib import Path
 from typing import Any
+
+from slhsp.machine import busy_cores
 
 SLHSP = [sys.executable, "-c", "from slhsp.cli import main; main()"]
 STAGES = ("separator", "segment", "skills", "prior", "describer")
@@ -95,10 +100,23 @@ def train_once(
     return {"wall_s": round(seconds, 1), "metrics": metrics}
 
 
+def wait_for_quiet(limit_s: float, poll_s: float = 5.0) -> float:
+    """Wait until other processes keep under half a core busy, at most ``limit_s`` seconds;
+    the cores they keep busy at the end (said on stderr when the wait ran out)."""
+    deadline = time.perf_counter() + limit_s
+    busy = busy_cores(1.0)
+    while busy >= 0.5 and time.perf_counter() < deadline:
+        time.sleep(poll_s)
+        busy = busy_cores(1.0)
+    if busy >= 0.5:
+        print(f"warning: {busy:.1f} core(s) busy with other work at the start", file=sys.stderr)
+    return round(busy, 2)
+
+
 def summary(result: dict[str, Any]) -> dict[str, Any]:
     """The figures one variant is judged by."""
     metrics = result["metrics"]
-    row: dict[str, Any] = {"wall_s": result["wall_s"]}
+    row: dict[str, Any] = {"wall_s": result["wall_s"], "busy_cores": result["busy_cores"]}
     for stage in STAGES:
         row[f"{stage}_s"] = metrics.get(stage, {}).get("time_s")
     row["peak_rss_mb"] = max(m.get("peak_rss_mb", 0) for m in metrics.values())
@@ -158,6 +176,12 @@ def main() -> None:
     parser.add_argument(
         "--rounds", type=int, default=1, help="train the variants this many times in turn"
     )
+    parser.add_argument(
+        "--quiet-wait",
+        type=float,
+        default=600.0,
+        help="seconds to wait before each training for other work to end (0: start at once)",
+    )
     args = parser.parse_args()
     if args.rounds < 1:
         parser.error("--rounds must be at least 1")
@@ -170,7 +194,9 @@ def main() -> None:
             for index, (name, overrides) in order if round_ % 2 == 0 else order[::-1]:
                 print(f"{name}: training ({' '.join(overrides) or 'the preset'})", file=sys.stderr)
                 folder = Path(scratch) / f"{round_}-{index}-{name.partition('@')[0]}"
-                results[name].append(summary(train_once(args, overrides, folder, source_env(name))))
+                busy = wait_for_quiet(args.quiet_wait)
+                trained = train_once(args, overrides, folder, source_env(name))
+                results[name].append(summary({**trained, "busy_cores": busy}))
                 print(f"{name}: {results[name][-1]['wall_s']} s", file=sys.stderr)
     rows = combined(results)
     if args.json:

@@ -235,6 +235,19 @@ def test_pipeline_rounds_pair_each_variant_with_the_first_of_its_round() -> None
     assert single["b"] == {"wall_s": 5.0, "ratio": 0.5}
 
 
+def test_the_pipeline_waits_for_a_quiet_machine_and_says_when_it_is_not(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    bench = _benchmark("cpu_pipeline")
+    readings = iter([1.8, 1.2, 0.1])
+    monkeypatch.setattr(bench, "busy_cores", lambda window: next(readings))
+    assert bench.wait_for_quiet(60.0, poll_s=0.0) == 0.1  # waited through two busy readings
+    assert "warning" not in capsys.readouterr().err
+    monkeypatch.setattr(bench, "busy_cores", lambda window: 1.5)
+    assert bench.wait_for_quiet(0.0) == 1.5
+    assert "1.5 core(s) busy" in capsys.readouterr().err
+
+
 def test_decoder_on_prior_fine_tunes_the_decoder_and_writes_a_loadable_run(
     tmp_path: Path, synthetic_run: Path
 ) -> None:

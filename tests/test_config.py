@@ -105,8 +105,11 @@ def test_a_preset_lays_its_values_over_its_base() -> None:
     before = {"history": "input", "epochs": 8, "decay_epoch": 6, "max_steps": 4100}
     assert plus.describer == cpu.describer.model_copy(update=before)
     assert cpu.describer.history == "decoder" and load_config("paper").describer.history == "input"
+    assert cpu.agent.plan_beams == 4 and plus.agent.plan_beams == 1  # session 27
+    assert plus.agent == cpu.agent.model_copy(update={"plan_beams": 1})
+    assert load_config("paper").agent.plan_beams == 1
     changed = {k for k, v in plus.model_dump().items() if v != cpu.model_dump()[k]}
-    assert changed == {"data", "describer"}
+    assert changed == {"data", "describer", "agent"}
     # every preset trains the separator and the skill VAE in the paper's float32; bfloat16 is an
     # override (trainer.precision), except for the cpu presets' T5s and skill prior (auto)
     for preset in ("paper", "cpu", "babyai", "demo", "tiny", "cpu-plus", "cpu-retrieval"):

@@ -282,6 +282,9 @@ class AgentConfig(_Section):
     )
     max_subtask_steps: int = Field(60, ge=1, description="steps before a subtask is abandoned")
     max_subtasks: int = Field(25, ge=1, description="instructions before the plan is cut")
+    # not in the paper (describer.history=decoder only): the plan written at the start is the
+    # best of a beam search over whole plans, not the greedy instruction after instruction
+    plan_beams: int = Field(1, ge=1, description="beams of a whole-plan search (1: greedy)")
     # not in the paper (grounded describers only): an instruction that has just ended ok is not
     # written again, its best other beam candidate is (2 of ALFRED train's 120,253 consecutive
     # plan-text pairs repeat; a describer that repeats a finished step loops until max_subtasks)
@@ -335,6 +338,16 @@ class Config(_Section):
     @classmethod
     def _known_method(cls, value: str) -> str:
         return _registered(value, "method", method_names())
+
+    @model_validator(mode="after")
+    def _whole_plans_need_a_plan_describer(self) -> Config:
+        writes_plans = self.describer.kind == "t5" and self.describer.history == "decoder"
+        if self.agent.plan_beams > 1 and not writes_plans:
+            raise ValueError(
+                "agent.plan_beams > 1 searches over whole plans, which only a T5 describer "
+                "with describer.history=decoder writes; set agent.plan_beams=1"
+            )
+        return self
 
 
 class ConfigError(ValueError):

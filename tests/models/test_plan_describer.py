@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 import torch
 
-from slhsp.config import DescriberConfig
+from slhsp.agent.planners import DescriberPlanner
+from slhsp.config import ConfigError, DescriberConfig, load_config
 from slhsp.data.episode import NO_ARGUMENT, Episode, Subtask
 from slhsp.data.text import train_tokenizer
 from slhsp.models.describer import Describer
@@ -75,6 +76,54 @@ def test_a_text_to_avoid_gives_another_candidate_after_the_same_plan() -> None:
     describer = _trained()
     other = describer.next_instructions([GOALS[0]] * 2, [PLAN[:1]] * 2, avoid=[PLAN[1], PLAN[2]])
     assert other[0] != PLAN[1] and other[1] == PLAN[1]
+
+
+def test_whole_plans_are_the_trained_plans_with_any_beam_and_after_any_prefix() -> None:
+    describer = _trained()
+    for beams in (1, 3):
+        assert describer.whole_plans(list(GOALS), [[], []], beams) == [
+            [*PLAN, None],
+            [*PLANS[1], None],
+        ]
+    rest = describer.whole_plans([GOALS[0], GOALS[1]], [PLAN[:2], PLANS[1][:1]], 2)
+    assert rest == [[PLAN[2], None], [PLANS[1][1], None]]
+
+
+def test_a_generated_plan_splits_at_its_ends_and_drops_an_unfinished_instruction() -> None:
+    describer = _describer()
+    go, heat = (describer.target_ids(t)[:-1] for t in PLAN[:2])
+    eos, end = describer.eos_id, describer.end_id
+    split = describer._split_plan
+    assert split([*go, eos, *heat, eos, end, eos], ()) == [PLAN[0], PLAN[1], None]
+    assert split([*go, eos, *heat, end], ()) == [PLAN[0], PLAN[1], None]
+    assert split([*go, eos, *heat], ()) == [PLAN[0]]
+    assert split([end, eos], ()) == [None]
+
+
+def test_the_planner_writes_whole_plans_with_beams_and_greedy_without() -> None:
+    describer = _trained()
+    calls: list[str] = []
+    original = describer.whole_plans
+
+    def counted(*args: object) -> list[list[str | None]]:
+        calls.append("whole")
+        return original(*args)  # type: ignore[arg-type]
+
+    describer.whole_plans = counted  # type: ignore[method-assign]
+    greedy = DescriberPlanner(describer, 10).plan_ahead(list(GOALS), [[], []])
+    assert calls == []
+    searched = DescriberPlanner(describer, 10, plan_beams=3).plan_ahead(list(GOALS), [[], []])
+    assert calls == ["whole"]
+    assert greedy == searched == [[*PLAN, None], [*PLANS[1], None]]
+
+
+def test_beams_over_whole_plans_are_refused_where_nothing_writes_them() -> None:
+    paper = Describer.build(SMALL, _describer().tokenizer)
+    with pytest.raises(ValueError, match="writes whole plans"):
+        DescriberPlanner(paper, 10, plan_beams=4)  # type: ignore[arg-type]
+    with pytest.raises(ConfigError, match="plan_beams"):
+        load_config("paper", ["agent.plan_beams=4"])
+    assert load_config("cpu", ["agent.plan_beams=4"]).agent.plan_beams == 4
 
 
 def test_one_training_example_per_plan() -> None:

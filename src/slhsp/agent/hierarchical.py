@@ -54,7 +54,9 @@ class HierarchicalAgent(LockstepAgent):
         generator = torch.Generator(device=device).manual_seed(seed)
         chosen = config.boundary_threshold
         super().__init__(
-            DescriberPlanner(models.describer, config.max_subtasks, config.repeat_after_ok)
+            DescriberPlanner(
+                models.describer, config.max_subtasks, config.repeat_after_ok, config.plan_beams
+            )
             if models.describer is not None
             else None,
             SkillController(models, texts, config.sample_skill, generator),

@@ -12,7 +12,7 @@ from collections.abc import Sequence
 from slhsp.agent.parts import Planner
 from slhsp.agent.policy import END_OF_PLAN, MAX_SUBTASKS, AgentState
 from slhsp.envs.grounding import OK, Grounding, verdict_of
-from slhsp.models.planning import InstructionWriter
+from slhsp.models.planning import InstructionWriter, WholePlanWriter
 
 PLAN_BATCH = 256
 
@@ -26,11 +26,23 @@ class DescriberPlanner:
     stepwise = True
 
     def __init__(
-        self, describer: InstructionWriter, max_subtasks: int, repeat_after_ok: bool = False
+        self,
+        describer: InstructionWriter,
+        max_subtasks: int,
+        repeat_after_ok: bool = False,
+        plan_beams: int = 1,
     ) -> None:
         self.describer = describer
         self.max_subtasks = max_subtasks
         self.repeat_after_ok = repeat_after_ok
+        # beyond the paper: a describer that writes whole plans searches over them with this
+        # many beams (1: greedy, one instruction at a time, the paper's decoding)
+        if plan_beams > 1 and not isinstance(describer, WholePlanWriter):
+            raise ValueError(
+                f"agent.plan_beams={plan_beams} needs a describer that writes whole plans "
+                "(describer.history=decoder); this one writes one instruction at a time"
+            )
+        self.plan_beams = plan_beams
         self.grounded = describer.grounded
         self.observation_reader = describer.observation_reader
 
@@ -43,6 +55,22 @@ class DescriberPlanner:
             return None
         planned: list[list[str | None]] = [list(p) for p in plans]
         open_rows = list(range(len(goals)))
+        if self.plan_beams > 1:
+            for start in range(0, len(open_rows), PLAN_BATCH):
+                chunk = open_rows[start : start + PLAN_BATCH]
+                written = self.describer.whole_plans(  # type: ignore[attr-defined]
+                    [goals[i] for i in chunk],
+                    [list(planned[i]) for i in chunk],  # type: ignore[misc]
+                    self.plan_beams,
+                )
+                for i, rest in zip(chunk, written, strict=True):
+                    planned[i] += rest
+            # a plan cut by the token limit goes on one instruction at a time
+            open_rows = [
+                i
+                for i in open_rows
+                if planned[i][-1:] != [None] and len(planned[i]) <= self.max_subtasks
+            ]
         for _ in range(self.max_subtasks + 1):
             if not open_rows:
                 break

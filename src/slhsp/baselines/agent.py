@@ -185,7 +185,9 @@ def baseline_agent(
     planner = (
         GoalPlanner()
         if flat
-        else DescriberPlanner(models.describer, config.max_subtasks, config.repeat_after_ok)
+        else DescriberPlanner(
+            models.describer, config.max_subtasks, config.repeat_after_ok, config.plan_beams
+        )
         if models.describer is not None
         else None
     )

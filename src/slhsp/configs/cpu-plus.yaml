@@ -14,3 +14,5 @@ describer:
   epochs: 8
   decay_epoch: 6
   max_steps: 4100
+agent:
+  plan_beams: 1  # the paper's input writes one instruction at a time: a greedy plan

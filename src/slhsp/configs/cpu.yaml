@@ -50,7 +50,7 @@ describer:
   # (vu), v_task with `pose` 11.8 -> 40.2 (vu), seed 0 (docs/results.md, session 26); 48 epochs
   # gain 2.8-4.7 points more but make the describer's process the pipeline's longer one (x1.09).
   # describer.history=input describer.epochs=8 describer.decay_epoch=6 describer.max_steps=4100
-  # is the describer before it
+  # agent.plan_beams=1 is the describer before it
   history: decoder
   epochs: 40
   batch_size: 32
@@ -67,6 +67,12 @@ describer:
   # the describer's process is no longer the pipeline's longer one; its exact match stays within
   # the spread over seeds, and no other stage changes (docs/results.md, session 24)
   precision: auto
+agent:
+  # not the paper's greedy decoding: the plan written at the start is the best of a beam search
+  # over whole plans (4 beams), which only the decoder describer writes. v_task with `pose`
+  # 39.1 -> 41.6 (vu), 30.5 -> 30.9 (vs), seeds 0-2 (docs/results.md, session 27);
+  # agent.plan_beams=1 is the greedy plan
+  plan_beams: 4
 # the baselines' own sections: their policy is optimised as the skill decoder is, their
 # labeler is a T5 sized and optimised as the describer is (what the paper's comparison needs)
 policy:

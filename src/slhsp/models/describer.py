@@ -300,18 +300,34 @@ class Describer(nn.Module):
         """``beams`` candidate texts per input, best first (greedy when 1, unless ``sample``),
         never writing the token ids ``banned`` for that input; each continues the decoder
         tokens ``prefix`` (none: a text of its own)."""
+        ends = (self.eos_id, self.end_id)
+        rows = self._generated_ids(inputs, sample, beams, banned, prefix, list(ends))
+        return [decoded_text(self.tokenizer, row, ends) for row in rows]
+
+    def _generated_ids(
+        self,
+        inputs: list[list[int]],
+        sample: bool,
+        beams: int,
+        banned: list[list[int]] | None,
+        prefix: list[list[int]] | None,
+        stops: list[int],
+        max_new_tokens: int | None = None,
+    ) -> list[list[int]]:
+        """``_generate``'s token ids after each prefix, up to one of ``stops`` (padded after
+        it), at most ``max_new_tokens`` of them (None: ``self.max_new_tokens``)."""
         device = next(self.model.parameters()).device
         processors = LogitsProcessorList()
         if banned and any(banned):
             processors.append(_BannedPerRow(banned, beams))
         batch = self.collate_texts(inputs)
         generation = GenerationConfig(
-            max_new_tokens=self.max_new_tokens,
+            max_new_tokens=max_new_tokens or self.max_new_tokens,
             do_sample=sample,
             num_beams=beams,
             num_return_sequences=beams,
             decoder_start_token_id=self.model.config.decoder_start_token_id,
-            eos_token_id=[self.eos_id, self.end_id],
+            eos_token_id=stops,
             pad_token_id=self.pad_id,
         )
         rows = [[generation.decoder_start_token_id, *row] for row in prefix or [[]] * len(inputs)]
@@ -326,8 +342,7 @@ class Describer(nn.Module):
             generation_config=generation,
             logits_processor=processors,
         )
-        ends = (self.eos_id, self.end_id)
-        return [decoded_text(self.tokenizer, row[skip:].tolist(), ends) for row in out]
+        return [row[skip:].tolist() for row in out]
 
 
 def target_token_logits(

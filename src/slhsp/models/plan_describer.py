@@ -13,8 +13,11 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import torch
+
 from slhsp.envs.grounding import Grounding
-from slhsp.models.describer import Describer, clipped_ids
+from slhsp.envs.lexicon import Slot
+from slhsp.models.describer import Describer, clipped_ids, unfilled_placeholders
 
 
 class PlanDescriber(Describer):
@@ -70,6 +73,48 @@ class PlanDescriber(Describer):
         return super()._generate(
             [goal for goal, _ in inputs], sample, beams, banned, [so_far for _, so_far in inputs]
         )
+
+    @torch.no_grad()
+    def whole_plans(
+        self, goals: Sequence[str], previous: Sequence[Sequence[str]], beams: int
+    ) -> list[list[str | None]]:
+        """Each episode's instructions after ``previous``, from one beam search over the rest
+        of the plan (the most likely plan, not the most likely next instruction at each step);
+        None last where the plan ends within ``max_input_tokens`` tokens (else it was cut)."""
+        if not goals:
+            return []
+        queries = self._queries(goals, previous, [None] * len(goals))
+        slots = [self.slots(g) for g in goals]
+        banned = [unfilled_placeholders(self.tokenizer, s, self.delexicalize) for s in slots]
+        rows = self._generated_ids(
+            [goal for goal, _ in queries],
+            False,
+            beams,
+            banned,
+            [so_far for _, so_far in queries],
+            [self.end_id],
+            self.max_input_tokens,
+        )
+        return [self._split_plan(row, slot) for row, slot in zip(rows[::beams], slots, strict=True)]
+
+    def _split_plan(self, ids: list[int], slots: tuple[Slot, ...]) -> list[str | None]:
+        """The instructions of generated plan tokens (each ends at an eos, the last one also
+        at the end of plan; an unfinished one is dropped), then None if the plan ended."""
+        ended = self.end_id in ids
+        if ended:
+            ids = ids[: ids.index(self.end_id)]
+        pieces: list[list[int]] = [[]]
+        for token in ids:
+            if token == self.eos_id:
+                pieces.append([])
+            else:
+                pieces[-1].append(token)
+        complete = pieces if ended and pieces[-1] else pieces[:-1]
+        texts: list[str | None] = [
+            self._filled(self.tokenizer.decode(p, skip_special_tokens=True).strip(), slots)
+            for p in complete
+        ]
+        return [*texts, None] if ended else texts
 
 
 def describer_class(history: str) -> type[Describer]:

@@ -5,7 +5,7 @@ episode (:class:`slhsp.models.describer.Describer`, the paper's T5, and
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any, Protocol
+from typing import Any, Protocol, runtime_checkable
 
 from slhsp.envs.grounding import Grounding, ObservationReader
 from slhsp.envs.lexicon import Lexicon
@@ -32,4 +32,16 @@ class InstructionWriter(Protocol):
 
     def eval(self) -> Any:
         """Inference mode (a torch module's)."""
+        ...
+
+
+@runtime_checkable
+class WholePlanWriter(Protocol):
+    """A describer that can also search over whole plans at once
+    (:class:`slhsp.models.plan_describer.PlanDescriber`)."""
+
+    def whole_plans(
+        self, goals: Sequence[str], previous: Sequence[Sequence[str]], beams: int
+    ) -> list[list[str | None]]:
+        """Each episode's instructions after ``previous`` (None last where the plan ends)."""
         ...
