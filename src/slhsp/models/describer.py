@@ -301,48 +301,52 @@ class Describer(nn.Module):
         never writing the token ids ``banned`` for that input; each continues the decoder
         tokens ``prefix`` (none: a text of its own)."""
         ends = (self.eos_id, self.end_id)
-        rows = self._generated_ids(inputs, sample, beams, banned, prefix, list(ends))
+        rows = generated_ids(self, inputs, sample, beams, banned, prefix, list(ends))
         return [decoded_text(self.tokenizer, row, ends) for row in rows]
 
-    def _generated_ids(
-        self,
-        inputs: list[list[int]],
-        sample: bool,
-        beams: int,
-        banned: list[list[int]] | None,
-        prefix: list[list[int]] | None,
-        stops: list[int],
-        max_new_tokens: int | None = None,
-    ) -> list[list[int]]:
-        """``_generate``'s token ids after each prefix, up to one of ``stops`` (padded after
-        it), at most ``max_new_tokens`` of them (None: ``self.max_new_tokens``)."""
-        device = next(self.model.parameters()).device
-        processors = LogitsProcessorList()
-        if banned and any(banned):
-            processors.append(_BannedPerRow(banned, beams))
-        batch = self.collate_texts(inputs)
-        generation = GenerationConfig(
-            max_new_tokens=max_new_tokens or self.max_new_tokens,
-            do_sample=sample,
-            num_beams=beams,
-            num_return_sequences=beams,
-            decoder_start_token_id=self.model.config.decoder_start_token_id,
-            eos_token_id=stops,
-            pad_token_id=self.pad_id,
-        )
-        rows = [[generation.decoder_start_token_id, *row] for row in prefix or [[]] * len(inputs)]
-        skip = max(map(len, rows))  # shorter prefixes are padded on the left, and masked
-        start = [[self.pad_id] * (skip - len(row)) + row for row in rows]
-        shown = [[0] * (skip - len(row)) + [1] * len(row) for row in rows]
-        out = self.model.generate(
-            input_ids=batch["input_ids"].to(device),
-            attention_mask=batch["attention_mask"].to(device),
-            decoder_input_ids=torch.tensor(start, device=device),
-            decoder_attention_mask=torch.tensor(shown, device=device),
-            generation_config=generation,
-            logits_processor=processors,
-        )
-        return [row[skip:].tolist() for row in out]
+
+def generated_ids(
+    describer: Describer,
+    inputs: list[list[int]],
+    sample: bool,
+    beams: int,
+    banned: list[list[int]] | None,
+    prefix: list[list[int]] | None,
+    stops: list[int],
+    max_new_tokens: int | None = None,
+) -> list[list[int]]:
+    """The describer's generated token ids after each decoder ``prefix`` (none: a text of its
+    own), ``beams`` candidates per input, best first (greedy when 1, unless ``sample``), up to
+    one of ``stops`` (padded after it), at most ``max_new_tokens`` of them (None: its
+    ``max_new_tokens``), never writing the token ids ``banned`` for that input."""
+    model = describer.model
+    device = next(model.parameters()).device
+    processors = LogitsProcessorList()
+    if banned and any(banned):
+        processors.append(_BannedPerRow(banned, beams))
+    batch = describer.collate_texts(inputs)
+    generation = GenerationConfig(
+        max_new_tokens=max_new_tokens or describer.max_new_tokens,
+        do_sample=sample,
+        num_beams=beams,
+        num_return_sequences=beams,
+        decoder_start_token_id=model.config.decoder_start_token_id,
+        eos_token_id=stops,
+        pad_token_id=describer.pad_id,
+    )
+    rows = [[generation.decoder_start_token_id, *row] for row in prefix or [[]] * len(inputs)]
+    skip = max(map(len, rows))  # shorter prefixes are padded on the left, and masked
+    start = [[describer.pad_id] * (skip - len(row)) + row for row in rows]
+    shown = [[0] * (skip - len(row)) + [1] * len(row) for row in rows]
+    out = model.generate(
+        input_ids=batch["input_ids"].to(device),
+        attention_mask=batch["attention_mask"].to(device),
+        decoder_input_ids=torch.tensor(start, device=device),
+        decoder_attention_mask=torch.tensor(shown, device=device),
+        generation_config=generation,
+        logits_processor=processors,
+    )
+    return [row[skip:].tolist() for row in out]
 
 
 def target_token_logits(

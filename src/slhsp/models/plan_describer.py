@@ -17,7 +17,12 @@ import torch
 
 from slhsp.envs.grounding import Grounding
 from slhsp.envs.lexicon import Slot
-from slhsp.models.describer import Describer, clipped_ids, unfilled_placeholders
+from slhsp.models.describer import (
+    Describer,
+    clipped_ids,
+    generated_ids,
+    unfilled_placeholders,
+)
 
 
 class PlanDescriber(Describer):
@@ -86,7 +91,8 @@ class PlanDescriber(Describer):
         queries = self._queries(goals, previous, [None] * len(goals))
         slots = [self.slots(g) for g in goals]
         banned = [unfilled_placeholders(self.tokenizer, s, self.delexicalize) for s in slots]
-        rows = self._generated_ids(
+        rows = generated_ids(
+            self,
             [goal for goal, _ in queries],
             False,
             beams,
