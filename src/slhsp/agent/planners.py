@@ -43,6 +43,7 @@ class DescriberPlanner:
                 "(describer.history=decoder); this one writes one instruction at a time"
             )
         self.plan_beams = plan_beams
+        self.plan_writer = describer if isinstance(describer, WholePlanWriter) else None
         self.grounded = describer.grounded
         self.observation_reader = describer.observation_reader
 
@@ -55,10 +56,9 @@ class DescriberPlanner:
             return None
         planned: list[list[str | None]] = [list(p) for p in plans]
         open_rows = list(range(len(goals)))
-        if self.plan_beams > 1:
-            for start in range(0, len(open_rows), PLAN_BATCH):
-                chunk = open_rows[start : start + PLAN_BATCH]
-                written = self.describer.whole_plans(  # type: ignore[attr-defined]
+        if self.plan_beams > 1 and self.plan_writer is not None:
+            for chunk in _batches(open_rows):
+                written = self.plan_writer.whole_plans(
                     [goals[i] for i in chunk],
                     [list(planned[i]) for i in chunk],  # type: ignore[misc]
                     self.plan_beams,
@@ -66,27 +66,23 @@ class DescriberPlanner:
                 for i, rest in zip(chunk, written, strict=True):
                     planned[i] += rest
             # a plan cut by the token limit goes on one instruction at a time
-            open_rows = [
-                i
-                for i in open_rows
-                if planned[i][-1:] != [None] and len(planned[i]) <= self.max_subtasks
-            ]
+            open_rows = [i for i in open_rows if self._goes_on(planned[i])]
         for _ in range(self.max_subtasks + 1):
             if not open_rows:
                 break
-            still = []
-            for start in range(0, len(open_rows), PLAN_BATCH):
-                chunk = open_rows[start : start + PLAN_BATCH]
+            for chunk in _batches(open_rows):
                 texts = self.describer.next_instructions(
                     [goals[i] for i in chunk],
                     [list(planned[i]) for i in chunk],  # type: ignore[misc]
                 )
                 for i, text in zip(chunk, texts, strict=True):
                     planned[i].append(text)
-                    if text is not None and len(planned[i]) <= self.max_subtasks:
-                        still.append(i)
-            open_rows = still
+            open_rows = [i for i in open_rows if self._goes_on(planned[i])]
         return planned
+
+    def _goes_on(self, plan: Sequence[str | None]) -> bool:
+        """Whether a plan written ahead needs more instructions: not ended, not too long."""
+        return plan[-1:] != [None] and len(plan) <= self.max_subtasks
 
     def next_instructions(
         self,
@@ -150,6 +146,11 @@ class GivenPlans(GoalPlanner):
     ) -> list[str | None]:
         """The end of the plan (only a plan given by ``set_plans`` is followed)."""
         return [None] * len(goals)
+
+
+def _batches(rows: list[int]) -> list[list[int]]:
+    """``rows`` in describer batches of at most ``PLAN_BATCH``."""
+    return [rows[start : start + PLAN_BATCH] for start in range(0, len(rows), PLAN_BATCH)]
 
 
 def assign_instructions(state: AgentState, planner: Planner, max_subtasks: int) -> list[int]:

@@ -257,9 +257,7 @@ class Describer(nn.Module):
         if not goals:
             return []
         contexts = list(groundings) if groundings is not None else [None] * len(goals)
-        inputs = self._queries(goals, previous, contexts)
-        slots = [self.slots(g) for g in goals]
-        banned = [unfilled_placeholders(self.tokenizer, s, self.delexicalize) for s in slots]
+        inputs, slots, banned = self._prepared(goals, previous, contexts)
         generated = self._generate(inputs, sample, banned=banned)
         texts = [self._filled(t, s) for t, s in zip(generated, slots, strict=True)]
         avoided = avoid if avoid is not None else [None] * len(goals)
@@ -273,6 +271,18 @@ class Describer(nn.Module):
                 filled = (self._filled(t, slots[i]) for t in candidates)
                 texts[i] = next((t for t in filled if t != avoided[i]), None)
         return texts
+
+    def _prepared(
+        self,
+        goals: Sequence[str],
+        previous: Sequence[Sequence[str]],
+        contexts: Sequence[Grounding | None],
+    ) -> tuple[list, list[tuple[Slot, ...]], list[list[int]]]:
+        """Per episode: what ``_generate`` reads, the goal's slots and the tokens it must not
+        write (the placeholders beyond its slots)."""
+        slots = [self.slots(g) for g in goals]
+        banned = [unfilled_placeholders(self.tokenizer, s, self.delexicalize) for s in slots]
+        return self._queries(goals, previous, contexts), slots, banned
 
     def _queries(
         self,

@@ -17,12 +17,7 @@ import torch
 
 from slhsp.envs.grounding import Grounding
 from slhsp.envs.lexicon import Slot
-from slhsp.models.describer import (
-    Describer,
-    clipped_ids,
-    generated_ids,
-    unfilled_placeholders,
-)
+from slhsp.models.describer import Describer, clipped_ids, decoded_text, generated_ids
 
 
 class PlanDescriber(Describer):
@@ -88,9 +83,7 @@ class PlanDescriber(Describer):
         None last where the plan ends within ``max_input_tokens`` tokens (else it was cut)."""
         if not goals:
             return []
-        queries = self._queries(goals, previous, [None] * len(goals))
-        slots = [self.slots(g) for g in goals]
-        banned = [unfilled_placeholders(self.tokenizer, s, self.delexicalize) for s in slots]
+        queries, slots, banned = self._prepared(goals, previous, [None] * len(goals))
         rows = generated_ids(
             self,
             [goal for goal, _ in queries],
@@ -116,10 +109,8 @@ class PlanDescriber(Describer):
             else:
                 pieces[-1].append(token)
         complete = pieces if ended and pieces[-1] else pieces[:-1]
-        texts: list[str | None] = [
-            self._filled(self.tokenizer.decode(p, skip_special_tokens=True).strip(), slots)
-            for p in complete
-        ]
+        ends = (self.eos_id, self.end_id)
+        texts = [self._filled(decoded_text(self.tokenizer, p, ends), slots) for p in complete]
         return [*texts, None] if ended else texts
 
 
