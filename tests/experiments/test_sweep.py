@@ -82,3 +82,25 @@ def test_a_run_locked_by_another_sweep_is_skipped(
     assert faked["evaluated"] == [TRAINED.name]
     assert activity.busy == [UNTRAINED.name]
     assert any("in use by pid" in line and UNTRAINED.name in line for line in lines)
+
+
+def test_a_reused_run_made_with_other_settings_is_named(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    from slhsp.config import save_config
+
+    setup = Setup(env="babyai", preset="tiny", seeds=1, out=tmp_path, workers=1)
+    run_dir = setup.run_dir(TRAINED)
+    run_dir.mkdir(parents=True)
+    changed = setup.config(TRAINED).model_copy(deep=True)
+    changed.skills.beta = 0.5
+    save_config(changed, run_dir / "config.yaml")
+    monkeypatch.setattr(sweep, "missing_stages", lambda run_dir, method, stages: [])
+    lines: list[str] = []
+    sweep._train(setup, TRAINED, ("skills",), "[run 1/1]", lines.append, sweep.Activity())
+    assert any("reused" in line for line in lines)
+    assert any("warning" in line and "skills.beta: 0.5 -> 0.01" in line for line in lines)
+    save_config(setup.config(TRAINED), run_dir / "config.yaml")
+    lines.clear()
+    sweep._train(setup, TRAINED, ("skills",), "[run 1/1]", lines.append, sweep.Activity())
+    assert not any("warning" in line for line in lines)

@@ -27,6 +27,7 @@ from slhsp.experiments.setup import Setup, missing_stores, prepare_stores
 from slhsp.training.lock import RunBusy, run_lock
 
 if TYPE_CHECKING:
+    from slhsp.config import Config
     from slhsp.experiments.launchers import Launcher
 
 Log = Callable[[str], None]
@@ -223,13 +224,14 @@ def _train(
 ) -> None:
     run_dir = setup.run_dir(run)
     missing = missing_stages(run_dir, run.method, stages)
+    config = setup.config(run)
     if not missing:
         log(f"{prefix}: trained ({', '.join(stages)}), reused")
+        _warn_changed(config, run_dir, prefix, log)
         return
     from slhsp.experiments.sharing import share_stages
     from slhsp.methods import train_method
 
-    config = setup.config(run)
     share_stages(config, run_dir, missing, setup.runs_dir, lambda line: log(f"{prefix}: {line}"))
     missing = missing_stages(run_dir, run.method, stages)
     log(f"{prefix}: training {', '.join(missing)} into {run_dir}")
@@ -237,3 +239,15 @@ def _train(
     train_method(config, run_dir, stages, log)
     log(f"{prefix}: trained in {time.perf_counter() - started:.0f} s")
     activity.trained.append((run.name, tuple(missing)))
+
+
+def _warn_changed(config: Config, run_dir: Path, prefix: str, log: Log) -> None:
+    """Log the settings by which a reused run's config differs from the experiment's."""
+    from slhsp.training.stages import config_changes
+
+    changed = config_changes(config, run_dir)
+    if changed:
+        log(
+            f"{prefix}: warning: its config differs from the experiment's "
+            f"({'; '.join(changed)}); its figures are those settings'"
+        )

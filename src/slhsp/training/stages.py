@@ -300,12 +300,19 @@ def with_absolute_paths(config: Config) -> Config:
     return config.model_copy(update={"data": data.model_copy(update=absolute)})
 
 
-def _check_config(config: Config, folder: Path) -> None:
+def config_changes(config: Config, folder: Path) -> list[str]:
+    """``key: old -> new`` for each setting of ``config`` that the run in ``folder`` was made
+    with otherwise (none where it has no config yet; evaluation and trainer settings free)."""
     path = folder / CONFIG
     if not path.is_file():
-        return
+        return []
     stored, wanted = flat_settings(read_run_config(path)), flat_settings(config)
-    changed = setting_changes(stored, wanted, lambda key: not key.startswith(_FREE_KEYS))
+    return setting_changes(stored, wanted, lambda key: not key.startswith(_FREE_KEYS))
+
+
+def _check_config(config: Config, folder: Path) -> None:
+    path = folder / CONFIG
+    changed = config_changes(config, folder)
     if changed:
         raise RunError(
             f"{path}: this run folder was made with another configuration ({'; '.join(changed)}); "
