@@ -248,6 +248,6 @@ def _warn_changed(config: Config, run_dir: Path, prefix: str, log: Log) -> None:
     changed = config_changes(config, run_dir)
     if changed:
         log(
-            f"{prefix}: warning: its config differs from the experiment's "
-            f"({'; '.join(changed)}); its figures are those settings'"
+            f"{prefix}: warning: made with other settings than the experiment's "
+            f"({'; '.join(changed)}); reused as it is"
         )
