@@ -37,13 +37,15 @@ class DescriberPlanner:
         self.repeat_after_ok = repeat_after_ok
         # beyond the paper: a describer that writes whole plans searches over them with this
         # many beams (1: greedy, one instruction at a time, the paper's decoding)
-        if plan_beams > 1 and not isinstance(describer, WholePlanWriter):
-            raise ValueError(
-                f"agent.plan_beams={plan_beams} needs a describer that writes whole plans "
-                "(describer.history=decoder); this one writes one instruction at a time"
-            )
         self.plan_beams = plan_beams
-        self.plan_writer = describer if isinstance(describer, WholePlanWriter) else None
+        self.plan_writer: WholePlanWriter | None = None
+        if plan_beams > 1:
+            if not isinstance(describer, WholePlanWriter):
+                raise ValueError(
+                    f"agent.plan_beams={plan_beams} needs a describer that writes whole plans "
+                    "(describer.history=decoder); this one writes one instruction at a time"
+                )
+            self.plan_writer = describer
         self.grounded = describer.grounded
         self.observation_reader = describer.observation_reader
 
@@ -56,7 +58,7 @@ class DescriberPlanner:
             return None
         planned: list[list[str | None]] = [list(p) for p in plans]
         open_rows = list(range(len(goals)))
-        if self.plan_beams > 1 and self.plan_writer is not None:
+        if self.plan_writer is not None:
             for chunk in _batches(open_rows):
                 written = self.plan_writer.whole_plans(
                     [goals[i] for i in chunk],
