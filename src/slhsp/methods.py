@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from slhsp.config import Config, read_run_config
+from slhsp.log import Log
 from slhsp.log import info as log_info
 from slhsp.registry import find_method as _find
 
@@ -28,8 +29,6 @@ which words their steps are planned."""
 RENAVIGATED_READS = "data.renavigated"
 """The setting a stage that learns from the renavigated trajectories reads (the low level's
 stages from the segmentation on)."""
-
-Log = Callable[[str], None]
 
 
 @dataclass(frozen=True)

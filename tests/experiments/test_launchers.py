@@ -3,6 +3,7 @@ busy runs, missing extras and the command's launcher options."""
 
 from __future__ import annotations
 
+import logging
 import pickle
 import sys
 from collections.abc import Iterator, Sequence
@@ -16,7 +17,7 @@ from typer.testing import CliRunner
 import slhsp
 from slhsp.cli import app
 from slhsp.envs.babyai.spec import BabyAIData
-from slhsp.experiments import catalog, sweep
+from slhsp.experiments import catalog, launchers, sweep
 from slhsp.experiments.launchers import (
     LauncherError,
     RayLauncher,
@@ -28,6 +29,7 @@ from slhsp.experiments.registry import EvalSpec, RunSpec
 from slhsp.experiments.setup import Setup
 from slhsp.experiments.sweep import Experiment, run_experiment, run_jobs
 from slhsp.experiments.tables import write_table4
+from slhsp.log import Log
 
 SMALL = BabyAIData(level="MiniBossLevel", train_episodes=20, valid_episodes=6)
 SIZES = ["--babyai-level", SMALL.level, "--babyai-train", "20", "--babyai-valid", "6"]
@@ -230,6 +232,31 @@ def test_a_job_pickles_with_absolute_folders(
     assert back.setup.run_dir(back.run) == (tmp_path / setup.run_dir(first.run)).resolve()
     assert back.setup.stores() == setup.stores()
     assert back.prefix == "[run 1/2] slhsp-seg10-ann10-s0"
+
+
+@pytest.mark.parametrize("level, shown", [(logging.INFO, True), (logging.WARNING, False)])
+def test_a_worker_logs_at_the_verbosity_of_the_command(
+    level: int, shown: bool, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    setup = Setup(env="babyai", preset="tiny", seeds=1, data_settings=SMALL.settings())
+    [job] = run_jobs(TOY, setup)
+    logger = logging.getLogger("slhsp")
+    monkeypatch.setattr(logger, "level", level)
+    sent = portable(job, workers=1)
+    assert sent.log_level == level  # -q travels with the job
+
+    def fake_run_job(job: sweep.RunJob, log: Log) -> sweep.Activity:
+        log(f"{job.prefix}: training")
+        logger.warning("a warning")
+        return sweep.Activity()
+
+    monkeypatch.setattr(launchers, "run_job", fake_run_job)
+    monkeypatch.setattr(logger, "handlers", [])  # a fresh worker process
+    monkeypatch.setattr(logger, "level", logging.NOTSET)
+    launchers.execute_job(sent)
+    err = capsys.readouterr().err
+    assert "a warning" in err
+    assert ("slhsp-seg10-ann10-s0: training" in err) is shown
 
 
 def test_the_error_line_of_a_submitit_trace() -> None:

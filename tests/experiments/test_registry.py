@@ -85,7 +85,7 @@ def test_run_and_evaluation_counts_per_seed() -> None:
         for name in EXPERIMENTS
     }
     assert counts == {
-        "table2": (4, 16),  # 4 rows x 2 splits + 4 "+nav" rows (pose, scene) x 2 splits
+        "table2": (4, 20),  # 4 rows x 2 splits + 6 "+nav" rows (pose, scene) x 2 splits
         "ladder": (3, 144),  # 3 methods x 8 oracle sets x 3 navigators (none too) x 2 splits
         "table3": (6, 6),
         "table4": (6, 6),
@@ -104,7 +104,7 @@ def test_babyai_has_one_split_and_no_navigator() -> None:
     assert not any(e.nav for e in evaluations)
     alfred = EXPERIMENTS["table2"].evaluations("alfred", [0])
     assert {e.split for e in alfred} == {"valid_seen", "valid_unseen"}
-    assert sum(e.nav == "pose" for e in alfred) == sum(e.nav == "scene" for e in alfred) == 4
+    assert sum(e.nav == "pose" for e in alfred) == sum(e.nav == "scene" for e in alfred) == 6
 
 
 def test_each_experiment_trains_only_what_it_needs() -> None:

@@ -58,6 +58,7 @@ from slhsp.baselines.teacher_forcing import (
 from slhsp.config import Config
 from slhsp.data.episode import Episode, subtasks_from_ends
 from slhsp.data.text import normalize_text
+from slhsp.log import Log
 from slhsp.log import info as log_info
 from slhsp.training import distributed
 from slhsp.training.examples import map_batches, step_units
@@ -90,8 +91,6 @@ PSEUDO_LABELS = "pseudo_labels.json"
 PSEUDO_KIND = "pseudo"
 EVAL_BATCH = 32
 LABEL_BATCH = 64
-
-Log = Callable[[str], None]
 
 
 def train_baseline(

@@ -19,11 +19,10 @@ from slhsp.data.episode import Episode, Subtask
 from slhsp.envs.base import ActionSpace, Environment, ObservationSpec
 from slhsp.envs.grounding import ObservationReader
 from slhsp.envs.lexicon import Lexicon
+from slhsp.log import Log
 
 if TYPE_CHECKING:
     from torch import Tensor
-
-Log = Callable[[str], None]
 
 
 @dataclass(frozen=True)

@@ -24,7 +24,7 @@ from __future__ import annotations
 import hashlib
 import json
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -45,6 +45,7 @@ from slhsp.evaluation.metrics import (
 from slhsp.evaluation.offline import OfflineResult, evaluate_offline
 from slhsp.evaluation.parallel import EpisodeSource, OnlineJob, Outcome, RunPolicy, run_online
 from slhsp.evaluation.supervision import Oracles
+from slhsp.log import Log
 from slhsp.methods import Method, find_method
 from slhsp.provenance import code_version
 from slhsp.training.checkpoint import check_writable
@@ -57,8 +58,6 @@ from slhsp.training.run import (
     step_templater,
     with_step_texts,
 )
-
-Log = Callable[[str], None]
 
 
 class EvaluationError(ValueError):

@@ -9,7 +9,7 @@ environment's main split, over seeds, for the parts each method offers. Writes
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 
 from slhsp.experiments.output import markdown_table, write_csv, write_markdown
@@ -17,11 +17,11 @@ from slhsp.experiments.registry import EvalSpec, RunSpec, main_split, setting_la
 from slhsp.experiments.results import Results
 from slhsp.experiments.setup import Setup
 from slhsp.experiments.tables import footer_lines, seed_header, stat_cells
+from slhsp.log import Log
 from slhsp.methods import find_method
 from slhsp.registry import method_names
 from slhsp.viz.charts import grouped_bars
 
-Log = Callable[[str], None]
 PERCENT = 10.0
 COLUMNS = (
     ("offline", "v_exact", "v_exact"),

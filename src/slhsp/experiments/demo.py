@@ -20,7 +20,7 @@ is run again, so a rerun only rewrites the table and the plots.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 
 from slhsp.envs.babyai.spec import BabyAIData
@@ -30,9 +30,9 @@ from slhsp.experiments.registry import EvalSpec, RunSpec, setting_label
 from slhsp.experiments.results import Results
 from slhsp.experiments.setup import Setup
 from slhsp.experiments.sweep import Experiment
+from slhsp.log import Log
 from slhsp.machine import cores
 
-Log = Callable[[str], None]
 DEMO_PRESET = "demo"
 DEMO_DATA = BabyAIData(
     level="MiniBossLevel", train_episodes=1000, valid_episodes=100, train_seed=0, valid_seed=1

@@ -13,7 +13,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 
 from slhsp.experiments import paper
@@ -23,8 +23,8 @@ from slhsp.experiments.registry import EvalSpec, RunSpec, display_name, main_spl
 from slhsp.experiments.results import Results
 from slhsp.experiments.setup import Setup
 from slhsp.experiments.tables import footer_lines, seed_header, stat_cells
+from slhsp.log import Log
 
-Log = Callable[[str], None]
 FIG4_FRACTIONS: tuple[float, ...] = (1, 5, 10, 20, 40, 100)
 FIG4_CURVES = ("slhsp", "pseudo_label")
 FIG4_LINES = ("seq2seq", "seq2seq2seq")

@@ -33,12 +33,12 @@ from slhsp.data.episode import Episode
 from slhsp.data.store import load_episodes
 from slhsp.experiments.registry import EvalSpec, inference_stages, training_stages
 from slhsp.experiments.setup import Setup
+from slhsp.log import Log
 from slhsp.methods import find_method, run_method
 from slhsp.provenance import code_version
 from slhsp.training.run import stage_finished as training_stage_finished
 from slhsp.training.run import with_step_texts
 
-Log = Callable[[str], None]
 OFFLINE_SOURCES = ("plan", "human")
 """Instructions of offline ``v_exact``: plan texts (the headline figure) and the human ones."""
 TSNE_PER_KIND = 100

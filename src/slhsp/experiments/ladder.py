@@ -19,7 +19,7 @@ Writes ``ladder.csv`` (every figure with its std and seeds), ``ladder.md`` and
 from __future__ import annotations
 
 import itertools
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 
 from slhsp.evaluation.supervision import ORACLES
@@ -34,9 +34,9 @@ from slhsp.experiments.registry import (
 from slhsp.experiments.results import Results
 from slhsp.experiments.setup import Setup
 from slhsp.experiments.tables import footer_lines, seed_header, stat_cells
+from slhsp.log import Log
 from slhsp.viz.charts import lying_bars
 
-Log = Callable[[str], None]
 LADDER_METHODS: tuple[tuple[str, float, float], ...] = (
     ("slhsp", 10, 10),
     ("pseudo_label", 10, 10),

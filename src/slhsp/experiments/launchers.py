@@ -95,7 +95,7 @@ def portable(job: RunJob, workers: int) -> RunJob:
         preset=str(preset.resolve()) if preset.suffix in (".yaml", ".yml") else setup.preset,
         workers=workers,
     )
-    sent = replace(job, setup=moved)
+    sent = replace(job, setup=moved, log_level=logging.getLogger("slhsp").getEffectiveLevel())
     try:
         pickle.dumps(sent)
     except (pickle.PicklingError, TypeError, AttributeError) as error:
@@ -109,18 +109,15 @@ def to_dispatch(jobs: Sequence[RunJob], log: Log) -> list[tuple[int, RunJob]]:
 
 
 def execute_job(job: RunJob) -> Activity:
-    """Do ``job`` in a worker process (a Ray task, a SLURM job); its lines go to stderr."""
+    """Do ``job`` in a worker process (a Ray task, a SLURM job); its lines go to stderr, at the
+    verbosity of the command that sent it (``job.log_level``)."""
     logger = logging.getLogger("slhsp")
     if not logger.handlers:  # the library's own messages (training), as the command shows them
         handler = logging.StreamHandler(sys.stderr)
         handler.setFormatter(logging.Formatter("%(message)s"))
         logger.addHandler(handler)
-        logger.setLevel(logging.INFO)
-
-    def say(line: str) -> None:
-        print(line, file=sys.stderr, flush=True)
-
-    return run_job(job, say)
+    logger.setLevel(job.log_level)
+    return run_job(job, logger.info)
 
 
 def finished_line(outcome: Outcome) -> str:

@@ -20,7 +20,7 @@ offline evaluations run on features (:func:`check_obs`: Table 4 and Figure 4).
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -28,10 +28,10 @@ from typing import Any
 from slhsp.config import Config, load_config
 from slhsp.envs.spec import DataRequest, EnvSpec
 from slhsp.experiments.registry import EvalSpec, RunSpec
+from slhsp.log import Log
 from slhsp.machine import cores
 from slhsp.registry import env_names, find_env, method_names
 
-Log = Callable[[str], None]
 OBSERVATIONS = ("symbolic", "features")
 """What ``--obs`` chooses: the environment's own observations, or its ``<env>-features`` record."""
 RENAVIGATED_STORE = "train-scene.npz"

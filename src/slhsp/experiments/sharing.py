@@ -11,15 +11,14 @@ a copied stage equals one trained anew.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 
 from slhsp.config import Config
+from slhsp.log import Log
 from slhsp.methods import find_method
 from slhsp.training.reuse import copy_stages, donor_stages
 from slhsp.training.run import METRICS, TOKENIZER
-
-Log = Callable[[str], None]
 
 
 def share_stages(

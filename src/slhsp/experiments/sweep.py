@@ -15,6 +15,7 @@ show as "-"). :func:`plan_lines` lists all of it, done or to do, without doing a
 
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -24,13 +25,13 @@ from typing import TYPE_CHECKING
 from slhsp.experiments.jobs import evaluation_done, missing_stages, run_evaluation
 from slhsp.experiments.registry import EvalSpec, RunSpec, stages_to_train
 from slhsp.experiments.setup import Setup, missing_stores, prepare_stores
+from slhsp.log import Log
 from slhsp.training.lock import RunBusy, run_lock
 
 if TYPE_CHECKING:
     from slhsp.config import Config
     from slhsp.experiments.launchers import Launcher
 
-Log = Callable[[str], None]
 Writer = Callable[[Setup, Path, Log], list[Path]]
 
 
@@ -130,6 +131,7 @@ class RunJob:
     evaluations: tuple[EvalSpec, ...]
     prefix: str
     train: bool = True
+    log_level: int = logging.INFO  # of the ``slhsp`` logger in a worker (the command's -q/-v)
 
 
 def run_jobs(experiment: Experiment, setup: Setup, train: bool = True) -> list[RunJob]:

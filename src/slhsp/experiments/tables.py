@@ -14,7 +14,7 @@ standard deviations as error bars).
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 
 from slhsp.evaluation.report import ordered_kinds
@@ -32,9 +32,9 @@ from slhsp.experiments.registry import (
 )
 from slhsp.experiments.results import Results
 from slhsp.experiments.setup import Setup
+from slhsp.log import Log
 from slhsp.viz.charts import grouped_bars
 
-Log = Callable[[str], None]
 Setting = tuple[str, float, float]
 TABLE2_ROWS: tuple[tuple[str, float, float, str], ...] = (
     ("slhsp", 10, 10, ""),
@@ -45,6 +45,10 @@ TABLE2_ROWS: tuple[tuple[str, float, float, str], ...] = (
     ("pseudo_label", 10, 10, "pose"),
     ("slhsp", 10, 10, "scene"),
     ("pseudo_label", 10, 10, "scene"),
+    # not in the paper's table: the baseline that plans with every annotation, under the same
+    # navigators, so that every planner is compared with each navigator
+    ("seq2seq2seq", 100, 100, "pose"),
+    ("seq2seq2seq", 100, 100, "scene"),
 )
 TABLE3_ROWS: tuple[Setting, ...] = (
     ("slhsp", 10, 10),

@@ -23,11 +23,12 @@ from __future__ import annotations
 
 import json
 import shutil
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 from slhsp.config import Config, read_run_config
+from slhsp.log import Log
 from slhsp.log import info as log_info
 from slhsp.methods import Method, find_method
 from slhsp.training.run import CONFIG, METRICS, TOKENIZER, RunError, read_json, update_metrics
@@ -46,8 +47,6 @@ SHARED = (
 RUN_FILES = (TOKENIZER,)
 """Run files every stage is built on, copied with the stages (the split and the spaces are
 written anew from the configuration)."""
-
-Log = Callable[[str], None]
 
 
 def stage_key(config: Config, stage: str, method: Method | None = None) -> str:

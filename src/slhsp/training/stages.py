@@ -53,6 +53,7 @@ from slhsp.data.sparse import SparseSplit, sparse_split
 from slhsp.data.store import load_episodes
 from slhsp.data.text import encode_texts, load_tokenizer, save_tokenizer, train_tokenizer
 from slhsp.envs.grounding import FAILED, TIMEOUT, expert_groundings
+from slhsp.log import Log
 from slhsp.log import info as log_info
 from slhsp.machine import anonymous_memory_mb, torch_threads
 from slhsp.methods import find_method
@@ -133,8 +134,6 @@ _HOLDOUT_STREAM = 2  # seeds the held-out seg trajectories apart from the split'
 EVAL_BATCH = 32
 # settings whose change does not alter what a run trains (a run may be resumed with others)
 _FREE_KEYS = ("trainer.", "agent.", "data.valid", "data.max_valid_episodes")
-
-Log = Callable[[str], None]
 
 
 @dataclass
