@@ -43,4 +43,20 @@ def test_renavigate_writes_the_renavigated_store(tmp_path: Path) -> None:
     assert all(e.trajectory_id.endswith("+scene") for e in episodes)
     assert all(e.info["source_trajectory"] + "+scene" == e.trajectory_id for e in episodes)
     refused = runner.invoke(app, [*args, "--features", str(tmp_path)])
-    assert refused.exit_code == 2 and "--renavigate has no frames" in refused.output
+    assert refused.exit_code == 2 and "--renavigate and --perturb-arrivals have no frames" in (
+        refused.output
+    )
+    both = runner.invoke(app, [*args, "--perturb-arrivals"])
+    assert both.exit_code == 2 and "exclude each other" in both.output
+
+
+def test_perturb_arrivals_writes_the_perturbed_store(tmp_path: Path) -> None:
+    root = write_toy_root(tmp_path / "alfred")
+    out = tmp_path / "perturbed.npz"
+    args = ["data", "alfred", "--split", "train", "--out", str(out), "--alfred-root", str(root),
+            "--workers", "1", "--perturb-arrivals", "--json"]  # fmt: skip
+    result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    assert json.loads(result.stdout)["renavigation_failed"] == 0
+    episodes = load_episodes(out)
+    assert episodes and all(e.trajectory_id.endswith("+perturbed") for e in episodes)

@@ -49,6 +49,13 @@ def alfred(
         "(trials whose replay then fails are left out and counted); train with "
         "data.renavigated=STORE",
     ),
+    perturb: bool = typer.Option(
+        False,
+        "--perturb-arrivals",
+        help="store the experts with each arrival before an interaction knocked off its pose "
+        "by 1-2 unrecorded actions and the way back recorded (failed replays left out and "
+        "counted); train with data.renavigated=STORE",
+    ),
 ) -> None:
     """Build the episodes of an ALFRED split (expert replayed in the symbolic simulator).
 
@@ -57,7 +64,10 @@ def alfred(
     instead of the symbolic view; a trial whose frames do not match its actions is an error
     (--skip-bad: skipped and listed). With --renavigate each GotoLocation of the expert is
     replaced by the scene navigator's path to where the next subgoal's objects are in reach
-    (the low level then learns to act from the poses the navigator leaves it at).
+    (the low level then learns to act from the poses the navigator leaves it at). With
+    --perturb-arrivals the agent is knocked off the expert's pose after each Go to that an
+    interaction follows, and the interaction's subtask starts with the way back (the low level
+    then learns to correct an arrival that is near but not on the pose).
     """
     import time
 
@@ -68,8 +78,11 @@ def alfred(
 
     with user_errors(ValueError, OSError, TrialError):
         writable_output(out)
-        if features is not None and renavigate:
-            raise ValueError("--renavigate has no frames to store: leave out --features")
+        if features is not None and (renavigate or perturb):
+            raise ValueError("--renavigate and --perturb-arrivals have no frames to store: "
+                             "leave out --features")  # fmt: skip
+        if renavigate and perturb:
+            raise ValueError("--renavigate and --perturb-arrivals exclude each other")
         if features is not None:
             build = build_feature_store(
                 split, out, features, alfred_root, workers=resolve_workers(workers), limit=limit,
@@ -81,7 +94,7 @@ def alfred(
         else:
             report = build_episodes(
                 split, alfred_root, workers=resolve_workers(workers), limit=limit,
-                skip_bad=skip_bad, progress=not as_json, renavigate=renavigate,
+                skip_bad=skip_bad, progress=not as_json, renavigate=renavigate, perturb=perturb,
             )  # fmt: skip
             if not report.episodes:
                 raise ValueError(f"no episodes built for split {split} (all trials skipped?)")

@@ -38,7 +38,8 @@ from slhsp.data.episode import Episode, Subtask
 from slhsp.envs.alfred.batch import Skipped, map_trials, split_refs
 from slhsp.envs.alfred.objects import human_name
 from slhsp.envs.alfred.paths import resolve_root
-from slhsp.envs.alfred.renavigate import renavigate_trial
+from slhsp.envs.alfred.perturb import perturb_trial
+from slhsp.envs.alfred.renavigate import Renavigation, renavigate_trial
 from slhsp.envs.alfred.replay import expert_actions, replay_trial
 from slhsp.envs.alfred.scene import Scene
 from slhsp.envs.alfred.trial import Annotation, Trial
@@ -46,6 +47,8 @@ from slhsp.envs.alfred.trial import Annotation, Trial
 ENV_NAME = "alfred"
 RENAVIGATED = "+scene"
 """The suffix of a renavigated trajectory's id (``split/task/trial+scene``)."""
+PERTURBED = "+perturbed"
+"""The suffix of a trajectory with its arrivals knocked off their pose (``trial+perturbed``)."""
 
 
 def goto_template(target: str) -> str:
@@ -94,7 +97,12 @@ def align_subtasks(
 
 
 def trial_episodes(
-    scene: Scene, trial: Trial, record: bool = True, env: str = ENV_NAME, renavigate: bool = False
+    scene: Scene,
+    trial: Trial,
+    record: bool = True,
+    env: str = ENV_NAME,
+    renavigate: bool = False,
+    perturb: bool = False,
 ) -> tuple[list[Episode], dict[str, int]]:
     """The episodes of one trial (its expert replayed once) and alignment counts.
 
@@ -104,10 +112,17 @@ def trial_episodes(
     With ``renavigate`` the episodes are the trial's expert with the ``scene`` navigator's
     paths in place of its GotoLocations (:mod:`slhsp.envs.alfred.renavigate`; trajectory id
     ``split/task/trial+scene``, ``info['source_trajectory']`` the expert's); none, and a
-    ``renavigation_failed`` count, where that replay fails.
+    ``renavigation_failed`` count, where that replay fails. With ``perturb`` they are the
+    trial's expert with every arrival before an interaction knocked off its pose and the way
+    back (:mod:`slhsp.envs.alfred.perturb`; trajectory id ``split/task/trial+perturbed``), in
+    the same way.
     """
+    if renavigate and perturb:
+        raise ValueError("renavigate and perturb exclude each other")
     if renavigate:
-        return _renavigated_episodes(scene, trial, env)
+        return _renavigated_episodes(trial, env, renavigate_trial(scene, trial), RENAVIGATED)
+    if perturb:
+        return _renavigated_episodes(trial, env, perturb_trial(scene, trial), PERTURBED)
     replay = replay_trial(scene, trial, record=record)
     actions, arguments = expert_actions(trial)
     observations = (
@@ -120,9 +135,8 @@ def trial_episodes(
 
 
 def _renavigated_episodes(
-    scene: Scene, trial: Trial, env: str
+    trial: Trial, env: str, renavigated: Renavigation, suffix: str
 ) -> tuple[list[Episode], dict[str, int]]:
-    renavigated = renavigate_trial(scene, trial)
     if renavigated.failure:
         return [], {"renavigation_failed": 1}
     info = {
@@ -132,7 +146,7 @@ def _renavigated_episodes(
         "expert_steps": len(trial.low_actions),
     }
     episodes, counts = _episodes(
-        trial, env, f"{trial.ref.key}{RENAVIGATED}", np.stack(renavigated.observations),
+        trial, env, f"{trial.ref.key}{suffix}", np.stack(renavigated.observations),
         np.asarray(renavigated.actions, dtype=np.int64),
         np.asarray(renavigated.arguments, dtype=np.int64), info,
         renavigated.spans(len(trial.subgoals)),
@@ -235,13 +249,15 @@ def build_episodes(
     record: bool = True,
     env: str = ENV_NAME,
     renavigate: bool = False,
+    perturb: bool = False,
 ) -> BuildReport:
     """Replay every trial of ``split`` (or the first ``limit``) and make its episodes, sorted
-    by episode id (``record``, ``env`` and ``renavigate``: see :func:`trial_episodes`)."""
+    by episode id (``record``, ``env``, ``renavigate`` and ``perturb``: see
+    :func:`trial_episodes`)."""
     root = resolve_root(alfred_root)
     start = time.perf_counter()
     refs = split_refs(root, split, limit)
-    job = partial(trial_episodes, record=record, env=env, renavigate=renavigate)
+    job = partial(trial_episodes, record=record, env=env, renavigate=renavigate, perturb=perturb)
     results, skipped = map_trials(
         root, refs, job, workers=workers, skip_bad=skip_bad, progress=progress,
         description=f"episodes {split}",

@@ -191,20 +191,27 @@ def path_to_each_class(state: State, groups: list[list[int]]) -> tuple[list[int]
     return actions, chosen
 
 
-def path_to_pose(state: State, location: tuple[int, int, int, int]) -> list[int] | None:
-    """The shortest path to the pose ``location`` (grid x, grid z, rotation, horizon degrees);
-    None when that pose is not reachable."""
-    gx, gz, rotation, horizon = location
-    cell = location_cell(state.scene, gx, gz)
-    if horizon not in HORIZONS:
-        return None
+Pose = tuple[int, int, int]
+"""(cell, rotation index, horizon index)."""
+
+
+def path_back(state: State, pose: tuple[int, int, int]) -> list[int] | None:
+    """The shortest path to the pose (cell, rotation index, horizon in degrees) the agent
+    stood at before; None when it is not reachable."""
+    cell, rotation, horizon = pose
     goal = np.zeros((state.scene.num_cells, 4, len(HORIZONS)), dtype=bool)
     goal[cell, rotation % 4, HORIZONS.index(horizon)] = True
     found = _search(state, goal)
     return None if found is None else found[0]
 
 
-Pose = tuple[int, int, int]
+def path_to_pose(state: State, location: tuple[int, int, int, int]) -> list[int] | None:
+    """The shortest path to the pose ``location`` (grid x, grid z, rotation, horizon degrees);
+    None when that pose is not reachable."""
+    gx, gz, rotation, horizon = location
+    if horizon not in HORIZONS:
+        return None
+    return path_back(state, (location_cell(state.scene, gx, gz), rotation, horizon))
 
 
 def location_cell(scene: Scene, gx: int, gz: int) -> int:

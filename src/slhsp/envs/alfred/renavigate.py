@@ -70,7 +70,7 @@ def renavigate_trial(scene: Scene, trial: Trial, record: bool = True) -> Renavig
             following = by_subgoal[j + 1] if j + 1 < len(by_subgoal) else []
             steps, failure = _navigation(state, following)
         else:
-            steps, failure = [_expert_step(low) for low in by_subgoal[j]], ""
+            steps, failure = [expert_step(low) for low in by_subgoal[j]], ""
         if failure:
             out.failure = f"subgoal {j} ({subgoal.kind}): {failure}"
             return out
@@ -92,7 +92,8 @@ def renavigate_trial(scene: Scene, trial: Trial, record: bool = True) -> Renavig
     return out
 
 
-def _expert_step(low: LowAction) -> tuple[int, int]:
+def expert_step(low: LowAction) -> tuple[int, int]:
+    """The expert's action and the class of the object it acts on, as a step."""
     target = low.target_id
     return ACTION_ID[low.action], CLASS_ID[object_class(target)] if target else NO_ARGUMENT
 
