@@ -60,6 +60,12 @@ class DataConfig(_Section):
     renavigated: str = Field(
         "", description="store of the train trajectories renavigated (low level only)"
     )
+    # how that store was made, so that an experiment can build it: the scene navigator's paths
+    # (`slhsp data alfred --renavigate`) or arrivals knocked off their pose and the way back
+    # (`--perturb-arrivals`)
+    renavigation: Literal["scene", "perturbed"] = Field(
+        "scene", description="how data.renavigated was made (what an experiment builds)"
+    )
     # not in the paper (which templates navigation only, section 4.1): every annotated step's plan
     # text is a template read from the expert's actions in it (EnvSpec.step_templates)
     step_texts: Literal["annotations", "templates"] = Field(

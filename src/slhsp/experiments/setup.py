@@ -34,8 +34,11 @@ from slhsp.registry import env_names, find_env, method_names
 
 OBSERVATIONS = ("symbolic", "features")
 """What ``--obs`` chooses: the environment's own observations, or its ``<env>-features`` record."""
-RENAVIGATED_STORE = "train-scene.npz"
-"""The renavigated train store under an experiment's data folder (``data.renavigated``)."""
+RENAVIGATED_STORES = {"scene": "train-scene.npz", "perturbed": "train-perturbed.npz"}
+"""The renavigated train store under an experiment's data folder (``data.renavigated``), by
+``data.renavigation``."""
+BUILDER_SETTING = {"scene": "renavigate", "perturbed": "perturb"}
+"""The data builder's setting that makes each kind of renavigated store."""
 
 
 @dataclass(frozen=True)
@@ -132,9 +135,10 @@ class Setup:
     def renavigated_store(self) -> Path | None:
         """The renavigated train store (absolute; it may not exist yet) where the preset
         learns from one (``data.renavigated``), else None."""
-        if not load_config(self.preset).data.renavigated:
+        data = load_config(self.preset).data
+        if not data.renavigated:
             return None
-        return (self.data / RENAVIGATED_STORE).resolve()
+        return (self.data / RENAVIGATED_STORES[data.renavigation]).resolve()
 
     def valid_splits(self) -> list[str]:
         """The validation split names of this environment."""
@@ -184,7 +188,8 @@ def prepare_stores(setup: Setup, log: Log) -> dict[str, Path]:
         log(f"data: {stores[split]}")
     renavigated = setup.renavigated_store()
     if renavigated is not None and not renavigated.is_file():
-        settings = {**setup.settings("train"), "renavigate": True}
+        kind = load_config(setup.preset).data.renavigation
+        settings = {**setup.settings("train"), BUILDER_SETTING[kind]: True}
         request = DataRequest(
             "train", renavigated, setup.alfred_root, setup.workers, setup.progress, settings
         )
