@@ -380,6 +380,17 @@ def test_an_interaction_acts_only_on_a_class_the_observation_shows(
     # on by default; the synthetic environment reads no classes, so nothing is restricted
     assert AgentConfig().arguments_in_view
     assert HierarchicalAgent.load(synthetic_run).seen_arguments is None
+    # agent.arguments_afford: among the classes the chosen action applies to, of those seen
+    affordances = torch.zeros(SPACE.num_actions, SPACE.num_arguments, dtype=torch.bool)
+    affordances[PICKUP, 3] = True
+    agent.seen_arguments, agent.affordances = None, affordances
+    assert chosen() == 3
+    agent.seen_arguments = shows([2, 3])
+    assert chosen() == 3
+    agent.seen_arguments = shows([2])  # none seen that the action applies to: the seen one
+    assert chosen() == 2
+    assert not AgentConfig().arguments_afford
+    assert HierarchicalAgent.load(synthetic_run).affordances is None
 
 
 def test_without_its_describer_the_agent_follows_the_plan_oracle_as_its_describer_would(

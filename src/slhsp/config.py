@@ -304,6 +304,13 @@ class AgentConfig(_Section):
     arguments_in_view: bool = Field(
         True, description="interactions act only on object classes the observation shows"
     )
+    # not in the paper: the object class of an interaction is also one the action can act on
+    # (EnvSpec.affordances; ALFRED: PickupObject a movable class, PutObject a receptacle,
+    # Open/Close an openable, Toggle a toggleable, Slice a sliceable one), where any such class
+    # is in view; every interaction of the expert's demonstrations is one of them
+    arguments_afford: bool = Field(
+        False, description="interactions act only on object classes the action applies to"
+    )
     # not in the paper: with a navigator (+nav), a "Go to" whose object the navigator finds
     # nowhere in the scene (navigator_refused "absent") is not handed to the policy; the
     # describer writes another instruction in its place (never that text), at most

@@ -102,15 +102,22 @@ def drop_finished(state: AgentState, device: torch.device) -> None:
 
 
 def greedy_argument(
-    scores: Tensor, observations: Tensor, seen_arguments: SeenArguments | None
+    scores: Tensor,
+    observations: Tensor,
+    seen_arguments: SeenArguments | None,
+    affordable: Tensor | None = None,
 ) -> Tensor:
-    """The best object class of each row's argument logits [R, O], among those its observation
-    [R, *obs] shows where ``seen_arguments`` reads them (nothing seen: among all)."""
-    if seen_arguments is not None:
-        seen = seen_arguments(observations)
-        seen |= ~seen.any(-1, keepdim=True)
-        scores = scores.masked_fill(~seen, float("-inf"))
-    return scores.argmax(-1)
+    """The best object class of each row's argument logits [R, O]: among those its observation
+    [R, *obs] shows where ``seen_arguments`` reads them, and of those among the classes its
+    action can act on (``affordable`` [R, O]); a restriction that would leave no class is
+    not applied."""
+    allowed = torch.ones_like(scores, dtype=torch.bool)
+    masks = [] if seen_arguments is None else [seen_arguments(observations)]
+    masks += [] if affordable is None else [affordable]
+    for mask in masks:
+        narrowed = allowed & mask
+        allowed = torch.where(narrowed.any(-1, keepdim=True), narrowed, allowed)
+    return scores.masked_fill(~allowed, float("-inf")).argmax(-1)
 
 
 class LockstepAgent:
@@ -127,10 +134,13 @@ class LockstepAgent:
         threshold: float,
         device: str | torch.device = "cpu",
         seen_arguments: SeenArguments | None = None,
+        affordances: Tensor | None = None,
     ) -> None:
         self.planner = planner
         # agent.arguments_in_view: the classes each observation shows (None: any class)
         self.seen_arguments = seen_arguments
+        # agent.arguments_afford: [actions, classes] the classes each action applies to
+        self.affordances = None if affordances is None else affordances.to(device)
         self.controller = controller
         self.terminator = terminator
         self.space = space
@@ -293,7 +303,10 @@ class LockstepAgent:
         chosen = action_logits[:, 0].argmax(-1)
         chosen_args = torch.full_like(chosen, NO_ARGUMENT)
         if argument_logits is not None:
-            greedy = greedy_argument(argument_logits[:, 0], observations[:, 0], self.seen_arguments)
+            affordable = None if self.affordances is None else self.affordances[chosen]
+            greedy = greedy_argument(
+                argument_logits[:, 0], observations[:, 0], self.seen_arguments, affordable
+            )
             chosen_args = torch.where(self.takes_argument[chosen], greedy, chosen_args)
         chosen, chosen_args, forced = with_forced(
             chosen, chosen_args, rows, forced_actions, forced_arguments

@@ -33,7 +33,7 @@ from slhsp.envs.grounding import Grounding, ObservationReader
 from slhsp.envs.spec import SeenArguments
 from slhsp.models.blocks import KVCache
 from slhsp.training.examples import StepsExample, collate_steps, segment_ids
-from slhsp.training.run import RunModels, seen_arguments_reader
+from slhsp.training.run import RunModels, environment_spec, seen_arguments_reader
 
 
 @dataclass
@@ -227,6 +227,15 @@ def arguments_in_view(models: RunModels, config: AgentConfig) -> SeenArguments |
     if not config.arguments_in_view:
         return None
     return seen_arguments_reader(models.config.data.env, models.spaces.observation)
+
+
+def argument_affordances(models: RunModels, config: AgentConfig) -> Tensor | None:
+    """What else restricts an interaction's object class (``agent.arguments_afford``): the
+    classes each action of the run's environment applies to [actions, classes]; None: any."""
+    spec = environment_spec(models.config.data.env) if config.arguments_afford else None
+    if spec is None or spec.affordances is None:
+        return None
+    return torch.from_numpy(spec.affordances)
 
 
 def observation_tensor(

@@ -30,6 +30,7 @@ from slhsp.agent.parts import (
     NoTerminator,
     PrefixBatch,
     Terminator,
+    argument_affordances,
     arguments_in_view,
 )
 from slhsp.agent.planners import DescriberPlanner, GoalPlanner
@@ -196,6 +197,7 @@ def baseline_agent(
     return LockstepAgent(
         planner, controller, terminator, models.spaces.action, models.spaces.observation,
         config, threshold, device, arguments_in_view(models, config),
+        argument_affordances(models, config),
     )  # fmt: skip
 
 

@@ -22,6 +22,7 @@ from slhsp.envs.lexicon import Lexicon
 from slhsp.log import Log
 
 if TYPE_CHECKING:
+    import numpy as np
     from torch import Tensor
 
 
@@ -93,6 +94,10 @@ class EnvSpec:
     seen_arguments: SeenArguments | None = None
     """The argument classes an observation shows, for ``agent.arguments_in_view`` (None: it
     has no such reading, and arguments are never restricted)."""
+    affordances: np.ndarray | None = None
+    """bool [actions, argument classes]: the classes each action can ever act on, for
+    ``agent.arguments_afford`` (None: it has no such table, and arguments are never
+    restricted by it)."""
 
     def __post_init__(self) -> None:
         if not self.splits or self.splits[0] != "train":

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 from slhsp.envs.alfred.actions import (
@@ -156,3 +158,31 @@ def test_contents_start_in_their_bowl(state: State) -> None:
     after = state.positions[tomato] - state.positions[bowl]
     assert (abs(after - before) < 1e-9).all()
     assert state.parent[tomato] == bowl and state.parent[bowl] == index(state, MICROWAVE)
+
+
+def test_affordances_name_what_each_interaction_applies_to() -> None:
+    from slhsp.envs.alfred.actions import AFFORDANCES
+    from slhsp.envs.alfred.objects import IS_MOVABLE, IS_OPENABLE, IS_RECEPTACLE
+
+    assert AFFORDANCES.shape == (len(ACTIONS), len(IS_MOVABLE))
+    assert (AFFORDANCES[PICKUP] == IS_MOVABLE).all() and (AFFORDANCES[PUT] == IS_RECEPTACLE).all()
+    assert (AFFORDANCES[OPEN_OBJECT] == IS_OPENABLE).all()
+    assert AFFORDANCES[MOVE_AHEAD].all() and AFFORDANCES[STOP].all()  # they name no class
+    assert not AFFORDANCES[PICKUP, C["CounterTop"]] and AFFORDANCES[PICKUP, C["Apple"]]
+    assert AFFORDANCES[TOGGLE_ON, C["Microwave"]] and AFFORDANCES[SLICE, C["Apple"]]
+
+
+@pytest.mark.usefixtures("alfred_root")
+def test_every_expert_interaction_is_afforded(alfred_root: Path) -> None:
+    from slhsp.envs.alfred.actions import AFFORDANCES, INTERACTIONS
+    from slhsp.envs.alfred.episodes import build_episodes
+
+    episodes = build_episodes("valid_unseen", alfred_root, limit=120, progress=False).episodes
+    pairs = [
+        (int(a), int(g))
+        for e in episodes
+        for a, g in zip(e.actions, e.action_args, strict=True)
+        if int(a) in INTERACTIONS
+    ]
+    assert len(pairs) > 200  # 45,681 on the three splits, every one afforded
+    assert all(AFFORDANCES[a, g] for a, g in pairs)

@@ -40,6 +40,7 @@ from slhsp.envs.alfred.objects import (
     IS_MOVABLE,
     IS_OPENABLE,
     IS_RECEPTACLE,
+    IS_SLICEABLE,
     IS_TOGGLEABLE,
     NUM_CLASSES,
     human_name,
@@ -80,6 +81,26 @@ ACTION_ID: dict[str, int] = {name: i for i, name in enumerate(ACTIONS)}
 ) = range(len(ACTIONS))
 INTERACTIONS: frozenset[int] = frozenset(range(PICKUP, STOP))
 """Ids of the seven actions that name an object class."""
+
+
+def _affordances() -> np.ndarray:
+    table = np.ones((len(ACTIONS), len(IS_MOVABLE)), dtype=bool)
+    for actions, mask in (
+        ((PICKUP,), IS_MOVABLE),
+        ((PUT,), IS_RECEPTACLE),
+        ((OPEN_OBJECT, CLOSE_OBJECT), IS_OPENABLE),
+        ((TOGGLE_ON, TOGGLE_OFF), IS_TOGGLEABLE),
+        ((SLICE,), IS_SLICEABLE),
+    ):
+        for action in actions:
+            table[action] = mask
+    return table
+
+
+AFFORDANCES = _affordances()
+"""bool [actions, classes]: the object classes each interaction can ever act on (movable for
+PickupObject, receptacles for PutObject, openable, toggleable, sliceable); every class for the
+actions that name none."""
 
 PUT_DISTANCE = (0.3, 1.0)
 PUT_MAX_ANGLE = 25.0

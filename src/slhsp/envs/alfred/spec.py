@@ -125,6 +125,7 @@ def _render(
 
 
 def _spec() -> EnvSpec:
+    from slhsp.envs.alfred.actions import AFFORDANCES
     from slhsp.envs.alfred.env import ACTION_SPACE, OBSERVATION_SPEC
     from slhsp.envs.alfred.lexicon import LEXICON
     from slhsp.envs.alfred.observed import read_observation, seen_arguments
@@ -148,6 +149,7 @@ def _spec() -> EnvSpec:
         read_observation=read_observation,
         lexicon=LEXICON,
         seen_arguments=seen_arguments,
+        affordances=AFFORDANCES,
         step_templates=step_templates,
     )
 
