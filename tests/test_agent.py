@@ -11,6 +11,7 @@ import torch
 
 from slhsp.agent import HierarchicalAgent
 from slhsp.agent.gym import act_in_gym
+from slhsp.agent.parts import ArgumentRules
 from slhsp.agent.planners import DescriberPlanner
 from slhsp.agent.policy import (
     END_OF_PLAN,
@@ -370,27 +371,26 @@ def test_an_interaction_acts_only_on_a_class_the_observation_shows(
         assert taken[0] == PICKUP
         return int(argument[0])
 
-    agent.seen_arguments = None
+    agent.arguments = ArgumentRules()
     assert chosen() == 0
-    agent.seen_arguments = shows([2])
+    agent.arguments = ArgumentRules(shows([2]))
     assert chosen() == 2
-    agent.seen_arguments = shows([])  # nothing seen: the decoder's choice
+    agent.arguments = ArgumentRules(shows([]))  # nothing seen: the decoder's choice
     assert chosen() == 0
     assert shapes == [(1, *SPEC.shape)] * 2
     # on by default; the synthetic environment reads no classes, so nothing is restricted
     assert AgentConfig().arguments_in_view
-    assert HierarchicalAgent.load(synthetic_run).seen_arguments is None
+    assert HierarchicalAgent.load(synthetic_run).arguments == ArgumentRules()
     # agent.arguments_afford: among the classes the chosen action applies to, of those seen
     affordances = torch.zeros(SPACE.num_actions, SPACE.num_arguments, dtype=torch.bool)
     affordances[PICKUP, 3] = True
-    agent.seen_arguments, agent.affordances = None, affordances
+    agent.arguments = ArgumentRules(None, affordances)
     assert chosen() == 3
-    agent.seen_arguments = shows([2, 3])
+    agent.arguments = ArgumentRules(shows([2, 3]), affordances)
     assert chosen() == 3
-    agent.seen_arguments = shows([2])  # none seen that the action applies to: the seen one
+    agent.arguments = ArgumentRules(shows([2]), affordances)  # none afforded in view: seen
     assert chosen() == 2
     assert not AgentConfig().arguments_afford
-    assert HierarchicalAgent.load(synthetic_run).affordances is None
 
 
 def test_without_its_describer_the_agent_follows_the_plan_oracle_as_its_describer_would(

@@ -24,7 +24,7 @@ from pathlib import Path
 import torch
 
 from slhsp.agent.lockstep import LockstepAgent
-from slhsp.agent.parts import argument_affordances, arguments_in_view
+from slhsp.agent.parts import argument_rules
 from slhsp.agent.planners import DescriberPlanner
 from slhsp.agent.separator import SeparatorTerminator
 from slhsp.agent.skills import SkillController
@@ -66,8 +66,7 @@ class HierarchicalAgent(LockstepAgent):
             config,
             chosen if chosen is not None else models.boundary_threshold,
             device,
-            arguments_in_view(models, config),
-            argument_affordances(models, config),
+            argument_rules(models, config),
         )
         self.models = models
 

@@ -24,6 +24,7 @@ import torch
 from torch import Tensor
 
 from slhsp.agent.parts import (
+    ArgumentRules,
     Controller,
     Planner,
     Terminator,
@@ -46,7 +47,6 @@ from slhsp.config import AgentConfig
 from slhsp.data.episode import NO_ARGUMENT, Episode
 from slhsp.envs.base import ActionSpace, ObservationSpec
 from slhsp.envs.grounding import GroundingMemory
-from slhsp.envs.spec import SeenArguments
 
 
 def grounding_memories(planner: Planner, count: int) -> list[GroundingMemory] | None:
@@ -101,25 +101,6 @@ def drop_finished(state: AgentState, device: torch.device) -> None:
     state.rows = [state.rows[row] for row in keep]
 
 
-def greedy_argument(
-    scores: Tensor,
-    observations: Tensor,
-    seen_arguments: SeenArguments | None,
-    affordable: Tensor | None = None,
-) -> Tensor:
-    """The best object class of each row's argument logits [R, O]: among those its observation
-    [R, *obs] shows where ``seen_arguments`` reads them, and of those among the classes its
-    action can act on (``affordable`` [R, O]); a restriction that would leave no class is
-    not applied."""
-    allowed = torch.ones_like(scores, dtype=torch.bool)
-    masks = [] if seen_arguments is None else [seen_arguments(observations)]
-    masks += [] if affordable is None else [affordable]
-    for mask in masks:
-        narrowed = allowed & mask
-        allowed = torch.where(narrowed.any(-1, keepdim=True), narrowed, allowed)
-    return scores.masked_fill(~allowed, float("-inf")).argmax(-1)
-
-
 class LockstepAgent:
     """Batched inference composed of a planner, a controller and a terminator."""
 
@@ -133,14 +114,10 @@ class LockstepAgent:
         config: AgentConfig,
         threshold: float,
         device: str | torch.device = "cpu",
-        seen_arguments: SeenArguments | None = None,
-        affordances: Tensor | None = None,
+        arguments: ArgumentRules | None = None,
     ) -> None:
         self.planner = planner
-        # agent.arguments_in_view: the classes each observation shows (None: any class)
-        self.seen_arguments = seen_arguments
-        # agent.arguments_afford: [actions, classes] the classes each action applies to
-        self.affordances = None if affordances is None else affordances.to(device)
+        self.arguments = arguments or ArgumentRules()  # what an interaction may name
         self.controller = controller
         self.terminator = terminator
         self.space = space
@@ -303,10 +280,7 @@ class LockstepAgent:
         chosen = action_logits[:, 0].argmax(-1)
         chosen_args = torch.full_like(chosen, NO_ARGUMENT)
         if argument_logits is not None:
-            affordable = None if self.affordances is None else self.affordances[chosen]
-            greedy = greedy_argument(
-                argument_logits[:, 0], observations[:, 0], self.seen_arguments, affordable
-            )
+            greedy = self.arguments.greedy(argument_logits[:, 0], observations[:, 0], chosen)
             chosen_args = torch.where(self.takes_argument[chosen], greedy, chosen_args)
         chosen, chosen_args, forced = with_forced(
             chosen, chosen_args, rows, forced_actions, forced_arguments

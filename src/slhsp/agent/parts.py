@@ -221,21 +221,39 @@ def prefix_batch(
     )
 
 
-def arguments_in_view(models: RunModels, config: AgentConfig) -> SeenArguments | None:
-    """What restricts an interaction's object class (``agent.arguments_in_view``): the
-    classes the run's environment reads in each observation; None: any class."""
-    if not config.arguments_in_view:
-        return None
-    return seen_arguments_reader(models.config.data.env, models.spaces.observation)
+@dataclass(frozen=True)
+class ArgumentRules:
+    """What the object class of an interaction may be: one the observation shows (``seen``,
+    ``agent.arguments_in_view``) and, of those, one its action applies to (``affordances``
+    [actions, classes], ``agent.arguments_afford``); None: no such restriction."""
+
+    seen: SeenArguments | None = None
+    affordances: Tensor | None = None
+
+    def greedy(self, scores: Tensor, observations: Tensor, actions: Tensor) -> Tensor:
+        """The best class of each row's argument logits [R, O] for its action [R] and
+        observation [R, *obs], among the allowed ones (a restriction that would leave no class
+        is not applied)."""
+        allowed = torch.ones_like(scores, dtype=torch.bool)
+        masks = [] if self.seen is None else [self.seen(observations)]
+        if self.affordances is not None:
+            masks.append(self.affordances.to(actions.device)[actions])
+        for mask in masks:
+            narrowed = allowed & mask
+            allowed = torch.where(narrowed.any(-1, keepdim=True), narrowed, allowed)
+        return scores.masked_fill(~allowed, float("-inf")).argmax(-1)
 
 
-def argument_affordances(models: RunModels, config: AgentConfig) -> Tensor | None:
-    """What else restricts an interaction's object class (``agent.arguments_afford``): the
-    classes each action of the run's environment applies to [actions, classes]; None: any."""
-    spec = environment_spec(models.config.data.env) if config.arguments_afford else None
-    if spec is None or spec.affordances is None:
-        return None
-    return torch.from_numpy(spec.affordances)
+def argument_rules(models: RunModels, config: AgentConfig) -> ArgumentRules:
+    """The restrictions ``config`` asks for, as the run's environment reads them."""
+    env = models.config.data.env
+    seen = seen_arguments_reader(env, models.spaces.observation)
+    spec = environment_spec(env) if config.arguments_afford else None
+    table = None if spec is None or spec.affordances is None else spec.affordances
+    return ArgumentRules(
+        seen if config.arguments_in_view else None,
+        None if table is None else torch.from_numpy(table),
+    )
 
 
 def observation_tensor(

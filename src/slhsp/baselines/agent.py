@@ -30,8 +30,7 @@ from slhsp.agent.parts import (
     NoTerminator,
     PrefixBatch,
     Terminator,
-    argument_affordances,
-    arguments_in_view,
+    argument_rules,
 )
 from slhsp.agent.planners import DescriberPlanner, GoalPlanner
 from slhsp.agent.policy import Predictions, TeacherForced
@@ -196,8 +195,7 @@ def baseline_agent(
     threshold = chosen if chosen is not None else models.boundary_threshold
     return LockstepAgent(
         planner, controller, terminator, models.spaces.action, models.spaces.observation,
-        config, threshold, device, arguments_in_view(models, config),
-        argument_affordances(models, config),
+        config, threshold, device, argument_rules(models, config),
     )  # fmt: skip
 
 

@@ -45,3 +45,30 @@ def test_the_classes_an_observation_shows_are_its_object_rows_not_the_held_objec
     assert {CLASSES[i] for i in np.flatnonzero(seen[0].numpy())} == {"FloorLamp", "Apple"}
     assert not seen[1].any()
     assert ALFRED.seen_arguments is seen_arguments and ALFRED_FEATURES.seen_arguments is None
+
+
+def test_the_agent_reads_alfreds_argument_rules_as_configured() -> None:
+    from types import SimpleNamespace
+
+    from slhsp.agent.parts import argument_rules
+    from slhsp.config import AgentConfig
+    from slhsp.envs.alfred.actions import AFFORDANCES
+
+    models = SimpleNamespace(
+        config=SimpleNamespace(data=SimpleNamespace(env="alfred")),
+        spaces=SimpleNamespace(observation=ALFRED.observation),
+    )
+    rules = argument_rules(models, AgentConfig())  # type: ignore[arg-type]
+    assert rules.seen is seen_arguments and rules.affordances is None
+    rules = argument_rules(models, AgentConfig(arguments_afford=True, arguments_in_view=False))  # type: ignore[arg-type]
+    assert rules.seen is None and rules.affordances is not None
+    assert np.array_equal(rules.affordances.numpy(), AFFORDANCES)
+    # a Pickup among what is seen and movable: the apple, not the lamp the logits prefer
+    observation = np.zeros((1, 32, 14), dtype=np.int64)
+    observation[0, 1, 0] = CLASS_ID["FloorLamp"] + 1
+    observation[0, 2, 0] = CLASS_ID["Apple"] + 1
+    scores = torch.zeros(1, NUM_CLASSES)
+    scores[0, CLASS_ID["FloorLamp"]] = 5.0
+    rules = argument_rules(models, AgentConfig(arguments_afford=True))  # type: ignore[arg-type]
+    picked = rules.greedy(scores, torch.as_tensor(observation), torch.tensor([PICKUP]))
+    assert CLASSES[int(picked[0])] == "Apple"
