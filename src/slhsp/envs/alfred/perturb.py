@@ -27,7 +27,6 @@ from slhsp.envs.alfred.actions import (
     ROTATE_RIGHT,
     execute,
 )
-from slhsp.envs.alfred.goals import goal_satisfied
 from slhsp.envs.alfred.navigator import path_back
 from slhsp.envs.alfred.renavigate import GOTO, Renavigation, expert_step
 from slhsp.envs.alfred.scene import Scene
@@ -44,8 +43,6 @@ def perturb_trial(
     """Replay ``trial`` with every arrival before an interaction knocked off its pose by 1 to
     ``max_actions`` unrecorded actions, and the way back recorded in the interaction's subgoal
     (random, seeded by the trial's id: the same trial gives the same episode)."""
-    from slhsp.envs.alfred.view import FEATURES
-
     if max_actions < 1:
         raise ValueError(f"max_actions must be at least 1, not {max_actions}")
     assert trial.task_type is not None and trial.pddl is not None
@@ -60,21 +57,9 @@ def perturb_trial(
         previous = trial.subgoals[j - 1] if j else None
         if previous is not None and previous.kind == GOTO and subgoal.kind != GOTO:
             steps = _knock(state, rng, max_actions) + steps
-        for action, argument in steps:
-            if record:
-                observation = state.view().observation.copy()
-                observation[0, FEATURES - 1] = state.last_failed
-                out.observations.append(observation)
-            reason = execute(state, action, argument)
-            state.last_failed = bool(reason)
-            if reason:
-                out.failure = f"subgoal {j} ({subgoal.kind}): {reason}"
-                return out
-            out.actions.append(action)
-            out.arguments.append(argument)
-            out.subgoals.append(j)
-    if not goal_satisfied(state, trial.task_type, trial.pddl):
-        out.failure = "goal not reached"
+        if not out.take(state, steps, j, subgoal.kind, record):
+            return out
+    out.check_goal(state, trial)
     return out
 
 

@@ -44,6 +44,34 @@ class Renavigation:
     observations: list[np.ndarray] = field(default_factory=list, repr=False)
     failure: str = ""
 
+    def take(
+        self, state: State, steps: list[tuple[int, int]], subgoal: int, kind: str, record: bool
+    ) -> bool:
+        """Execute ``steps`` of subgoal ``subgoal`` (of ``kind``) and keep each (``record``: and
+        the observation before it); False, with ``failure`` set, when one fails."""
+        from slhsp.envs.alfred.view import FEATURES
+
+        for action, argument in steps:
+            if record:
+                observation = state.view().observation.copy()
+                observation[0, FEATURES - 1] = state.last_failed
+                self.observations.append(observation)
+            reason = execute(state, action, argument)
+            state.last_failed = bool(reason)
+            if reason:
+                self.failure = f"subgoal {subgoal} ({kind}): {reason}"
+                return False
+            self.actions.append(action)
+            self.arguments.append(argument)
+            self.subgoals.append(subgoal)
+        return True
+
+    def check_goal(self, state: State, trial: Trial) -> None:
+        """Set ``failure`` when the trial's goal does not hold in ``state`` at the end."""
+        assert trial.task_type is not None and trial.pddl is not None
+        if not goal_satisfied(state, trial.task_type, trial.pddl):
+            self.failure = "goal not reached"
+
     def spans(self, count: int) -> list[tuple[int, int]]:
         """(first, last) action index of each of ``count`` subgoals (inclusive)."""
         spans = [[-1, -1] for _ in range(count)]
@@ -57,8 +85,6 @@ class Renavigation:
 def renavigate_trial(scene: Scene, trial: Trial, record: bool = True) -> Renavigation:
     """Replay ``trial`` with the ``scene`` navigator's path in place of each GotoLocation
     (``record``: keep the observation before each action, as the expert's episodes do)."""
-    from slhsp.envs.alfred.view import FEATURES
-
     assert trial.task_type is not None and trial.pddl is not None
     state = initial_state(scene, trial)
     by_subgoal: list[list[LowAction]] = [[] for _ in trial.subgoals]
@@ -74,21 +100,9 @@ def renavigate_trial(scene: Scene, trial: Trial, record: bool = True) -> Renavig
         if failure:
             out.failure = f"subgoal {j} ({subgoal.kind}): {failure}"
             return out
-        for action, argument in steps:
-            if record:
-                observation = state.view().observation.copy()
-                observation[0, FEATURES - 1] = state.last_failed
-                out.observations.append(observation)
-            reason = execute(state, action, argument)
-            state.last_failed = bool(reason)
-            if reason:
-                out.failure = f"subgoal {j} ({subgoal.kind}): {reason}"
-                return out
-            out.actions.append(action)
-            out.arguments.append(argument)
-            out.subgoals.append(j)
-    if not goal_satisfied(state, trial.task_type, trial.pddl):
-        out.failure = "goal not reached"
+        if not out.take(state, steps, j, subgoal.kind, record):
+            return out
+    out.check_goal(state, trial)
     return out
 
 
