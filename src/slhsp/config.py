@@ -311,6 +311,12 @@ class AgentConfig(_Section):
     arguments_afford: bool = Field(
         False, description="interactions act only on object classes the action applies to"
     )
+    # not in the paper: of those, a class the current instruction names (EnvSpec.named_arguments;
+    # ALFRED: the classes its words can mean, envs/alfred/mentions.py), where one is allowed;
+    # the paper's decoder reads the instruction only through the skill z
+    arguments_named: bool = Field(
+        False, description="interactions act on an object class the instruction names"
+    )
     # not in the paper: with a navigator (+nav), a "Go to" whose object the navigator finds
     # nowhere in the scene (navigator_refused "absent") is not handed to the policy; the
     # describer writes another instruction in its place (never that text), at most

@@ -280,7 +280,8 @@ class LockstepAgent:
         chosen = action_logits[:, 0].argmax(-1)
         chosen_args = torch.full_like(chosen, NO_ARGUMENT)
         if argument_logits is not None:
-            greedy = self.arguments.greedy(argument_logits[:, 0], observations[:, 0], chosen)
+            texts = [state.instructions[i] for i in rows]
+            greedy = self.arguments.greedy(argument_logits[:, 0], observations[:, 0], chosen, texts)
             chosen_args = torch.where(self.takes_argument[chosen], greedy, chosen_args)
         chosen, chosen_args, forced = with_forced(
             chosen, chosen_args, rows, forced_actions, forced_arguments

@@ -17,7 +17,7 @@ compacts when episodes finish.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, fields
 from typing import Protocol
 
@@ -229,30 +229,53 @@ class ArgumentRules:
 
     seen: SeenArguments | None = None
     affordances: Tensor | None = None
+    named: Callable[[str], Sequence[int]] | None = None  # agent.arguments_named
 
-    def greedy(self, scores: Tensor, observations: Tensor, actions: Tensor) -> Tensor:
-        """The best class of each row's argument logits [R, O] for its action [R] and
-        observation [R, *obs], among the allowed ones (a restriction that would leave no class
-        is not applied)."""
+    def greedy(
+        self,
+        scores: Tensor,
+        observations: Tensor,
+        actions: Tensor,
+        texts: Sequence[str | None] = (),
+    ) -> Tensor:
+        """The best class of each row's argument logits [R, O] for its action [R],
+        observation [R, *obs] and instruction (``texts``), among the allowed ones (a
+        restriction that would leave no class is not applied)."""
         allowed = torch.ones_like(scores, dtype=torch.bool)
         masks = [] if self.seen is None else [self.seen(observations)]
         if self.affordances is not None:
             masks.append(self.affordances.to(actions.device)[actions])
+        if self.named is not None and texts:
+            masks.append(self._named(texts, scores))
         for mask in masks:
             narrowed = allowed & mask
             allowed = torch.where(narrowed.any(-1, keepdim=True), narrowed, allowed)
         return scores.masked_fill(~allowed, float("-inf")).argmax(-1)
+
+    def _named(self, texts: Sequence[str | None], scores: Tensor) -> Tensor:
+        """bool [R, O]: the classes each row's instruction names (every class where none)."""
+        assert self.named is not None
+        mask = torch.zeros_like(scores, dtype=torch.bool)
+        for row, text in enumerate(texts):
+            ids = list(self.named(text)) if text else []
+            if ids:
+                mask[row, ids] = True
+            else:
+                mask[row] = True
+        return mask
 
 
 def argument_rules(models: RunModels, config: AgentConfig) -> ArgumentRules:
     """The restrictions ``config`` asks for, as the run's environment reads them."""
     env = models.config.data.env
     seen = seen_arguments_reader(env, models.spaces.observation)
-    spec = environment_spec(env) if config.arguments_afford else None
-    table = None if spec is None or spec.affordances is None else spec.affordances
+    spec = environment_spec(env)
+    table = None if spec is None or not config.arguments_afford else spec.affordances
+    named = None if spec is None or not config.arguments_named else spec.named_arguments
     return ArgumentRules(
         seen if config.arguments_in_view else None,
         None if table is None else torch.from_numpy(table),
+        named,
     )
 
 

@@ -98,6 +98,9 @@ class EnvSpec:
     """bool [actions, argument classes]: the classes each action can ever act on, for
     ``agent.arguments_afford`` (None: it has no such table, and arguments are never
     restricted by it)."""
+    named_arguments: Callable[[str], Sequence[int]] | None = None
+    """The argument classes an instruction can name, for ``agent.arguments_named`` (None: it
+    cannot read them, and arguments are never restricted by them)."""
 
     def __post_init__(self) -> None:
         if not self.splits or self.splits[0] != "train":

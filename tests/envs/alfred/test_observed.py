@@ -72,3 +72,37 @@ def test_the_agent_reads_alfreds_argument_rules_as_configured() -> None:
     rules = argument_rules(models, AgentConfig(arguments_afford=True))  # type: ignore[arg-type]
     picked = rules.greedy(scores, torch.as_tensor(observation), torch.tensor([PICKUP]))
     assert CLASSES[int(picked[0])] == "Apple"
+
+
+def test_an_interaction_names_a_class_its_instruction_names() -> None:
+    from types import SimpleNamespace
+
+    from slhsp.agent.parts import argument_rules
+    from slhsp.config import AgentConfig
+    from slhsp.envs.alfred.actions import PUT
+    from slhsp.envs.alfred.mentions import named_class_ids
+
+    assert {CLASSES[i] for i in named_class_ids("Put the apple in the fridge.")} == {
+        "Apple", "Fridge",
+    }  # fmt: skip
+    assert {CLASSES[i] for i in named_class_ids("Turn on the lamp")} == {"DeskLamp", "FloorLamp"}
+    assert named_class_ids("Grab the canteen") == ()
+    models = SimpleNamespace(
+        config=SimpleNamespace(data=SimpleNamespace(env="alfred")),
+        spaces=SimpleNamespace(observation=ALFRED.observation),
+    )
+    config = AgentConfig(arguments_afford=True, arguments_named=True)
+    rules = argument_rules(models, config)  # type: ignore[arg-type]
+    assert rules.named is named_class_ids
+    assert argument_rules(models, AgentConfig()).named is None  # type: ignore[arg-type]
+    observation = np.zeros((3, 32, 14), dtype=np.int64)
+    for row in range(3):  # an apple, a tomato and a fridge in view; the logits prefer the tomato
+        for k, name in enumerate(("Tomato", "Apple", "Fridge"), 1):
+            observation[row, k, 0] = CLASS_ID[name] + 1
+    scores = torch.zeros(3, NUM_CLASSES)
+    scores[:, CLASS_ID["Tomato"]] = 5.0
+    texts = ["Pick up the apple.", "Put the apple in the fridge.", "Pick up the canteen."]
+    actions = torch.tensor([PICKUP, PUT, PICKUP])
+    picked = rules.greedy(scores, torch.as_tensor(observation), actions, texts)
+    # the named movable; the named receptacle; nothing named: the decoder's choice
+    assert [CLASSES[int(i)] for i in picked] == ["Apple", "Fridge", "Tomato"]

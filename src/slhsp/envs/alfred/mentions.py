@@ -219,6 +219,15 @@ def mentioned_classes(text: str, present: Collection[str] | None = None) -> list
     return [min(names) for _, _, names in _mentions(_WORD.findall(text.lower()), present)]
 
 
+def named_class_ids(text: str) -> tuple[int, ...]:
+    """The ids of every object class ``text`` can name (each meaning of an ambiguous word),
+    for ``agent.arguments_named``."""
+    from slhsp.envs.alfred.objects import CLASS_ID
+
+    names = {name for *_, meanings in mention_spans(text) for name in meanings}
+    return tuple(sorted(CLASS_ID[name] for name in names if name in CLASS_ID))
+
+
 def mention_spans(text: str) -> list[tuple[int, int, str, frozenset[str]]]:
     """(start, end, phrase, classes) of each class ``text`` names: character offsets into
     ``text``, and the phrase as ``VOCABULARY`` knows it (singular where ``text`` has a plural)."""

@@ -128,6 +128,7 @@ def _spec() -> EnvSpec:
     from slhsp.envs.alfred.actions import AFFORDANCES
     from slhsp.envs.alfred.env import ACTION_SPACE, OBSERVATION_SPEC
     from slhsp.envs.alfred.lexicon import LEXICON
+    from slhsp.envs.alfred.mentions import named_class_ids
     from slhsp.envs.alfred.observed import read_observation, seen_arguments
     from slhsp.envs.alfred.step_templates import step_templates
 
@@ -150,6 +151,7 @@ def _spec() -> EnvSpec:
         lexicon=LEXICON,
         seen_arguments=seen_arguments,
         affordances=AFFORDANCES,
+        named_arguments=named_class_ids,
         step_templates=step_templates,
     )
 
