@@ -224,12 +224,13 @@ def prefix_batch(
 @dataclass(frozen=True)
 class ArgumentRules:
     """What the object class of an interaction may be: one the observation shows (``seen``,
-    ``agent.arguments_in_view``) and, of those, one its action applies to (``affordances``
-    [actions, classes], ``agent.arguments_afford``); None: no such restriction."""
+    ``agent.arguments_in_view``), of those one its action applies to (``affordances``
+    [actions, classes], ``agent.arguments_afford``), and of those one its instruction names
+    (``named``, ``agent.arguments_named``); None: no such restriction."""
 
     seen: SeenArguments | None = None
     affordances: Tensor | None = None
-    named: Callable[[str], Sequence[int]] | None = None  # agent.arguments_named
+    named: Callable[[str], Sequence[int]] | None = None
 
     def greedy(
         self,

@@ -26,6 +26,7 @@ objects named are landmarks (``Target.beside``: "the knife next to the apple").
 
 from __future__ import annotations
 
+import functools
 import re
 from collections.abc import Collection
 from dataclasses import dataclass
@@ -219,6 +220,7 @@ def mentioned_classes(text: str, present: Collection[str] | None = None) -> list
     return [min(names) for _, _, names in _mentions(_WORD.findall(text.lower()), present)]
 
 
+@functools.lru_cache(maxsize=4096)
 def named_class_ids(text: str) -> tuple[int, ...]:
     """The ids of every object class ``text`` can name (each meaning of an ambiguous word),
     for ``agent.arguments_named``."""
