@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import pytest
 from typer.testing import CliRunner
 
 from slhsp.cli import app
@@ -30,33 +31,23 @@ def test_builds_a_store(tmp_path: Path) -> None:
     assert len(episodes) == 2 and episodes[0].env == "alfred"
 
 
-def test_renavigate_writes_the_renavigated_store(tmp_path: Path) -> None:
+@pytest.mark.parametrize(
+    "flag, suffix", [("--renavigate", "+scene"), ("--perturb-arrivals", "+perturbed")]
+)
+def test_a_renavigation_flag_writes_its_store(flag: str, suffix: str, tmp_path: Path) -> None:
     root = write_toy_root(tmp_path / "alfred")
-    out = tmp_path / "scene.npz"
+    out = tmp_path / "renavigated.npz"
     args = ["data", "alfred", "--split", "train", "--out", str(out), "--alfred-root", str(root),
-            "--workers", "1", "--renavigate", "--json"]  # fmt: skip
+            "--workers", "1", flag, "--json"]  # fmt: skip
     result = runner.invoke(app, args)
     assert result.exit_code == 0, result.output
     summary = json.loads(result.stdout)
     assert summary["episodes"] == 2 and summary["renavigation_failed"] == 0
     episodes = load_episodes(out)
-    assert all(e.trajectory_id.endswith("+scene") for e in episodes)
-    assert all(e.info["source_trajectory"] + "+scene" == e.trajectory_id for e in episodes)
+    assert all(e.info["source_trajectory"] + suffix == e.trajectory_id for e in episodes)
     refused = runner.invoke(app, [*args, "--features", str(tmp_path)])
     assert refused.exit_code == 2 and "--renavigate and --perturb-arrivals have no frames" in (
         refused.output
     )
-    both = runner.invoke(app, [*args, "--perturb-arrivals"])
+    both = runner.invoke(app, [*args, "--renavigate", "--perturb-arrivals"])
     assert both.exit_code == 2 and "exclude each other" in both.output
-
-
-def test_perturb_arrivals_writes_the_perturbed_store(tmp_path: Path) -> None:
-    root = write_toy_root(tmp_path / "alfred")
-    out = tmp_path / "perturbed.npz"
-    args = ["data", "alfred", "--split", "train", "--out", str(out), "--alfred-root", str(root),
-            "--workers", "1", "--perturb-arrivals", "--json"]  # fmt: skip
-    result = runner.invoke(app, args)
-    assert result.exit_code == 0, result.output
-    assert json.loads(result.stdout)["renavigation_failed"] == 0
-    episodes = load_episodes(out)
-    assert episodes and all(e.trajectory_id.endswith("+perturbed") for e in episodes)
