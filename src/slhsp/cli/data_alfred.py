@@ -94,7 +94,8 @@ def alfred(
         else:
             report = build_episodes(
                 split, alfred_root, workers=resolve_workers(workers), limit=limit,
-                skip_bad=skip_bad, progress=not as_json, renavigate=renavigate, perturb=perturb,
+                skip_bad=skip_bad, progress=not as_json,
+                renavigation="scene" if renavigate else "perturbed" if perturb else "",
             )  # fmt: skip
             if not report.episodes:
                 raise ValueError(f"no episodes built for split {split} (all trials skipped?)")

@@ -36,9 +36,7 @@ OBSERVATIONS = ("symbolic", "features")
 """What ``--obs`` chooses: the environment's own observations, or its ``<env>-features`` record."""
 RENAVIGATED_STORES = {"scene": "train-scene.npz", "perturbed": "train-perturbed.npz"}
 """The renavigated train store under an experiment's data folder (``data.renavigated``), by
-``data.renavigation``."""
-BUILDER_SETTING = {"scene": "renavigate", "perturbed": "perturb"}
-"""The data builder's setting that makes each kind of renavigated store."""
+``data.renavigation`` (the data builder's ``renavigation`` setting that makes it)."""
 
 
 @dataclass(frozen=True)
@@ -189,7 +187,7 @@ def prepare_stores(setup: Setup, log: Log) -> dict[str, Path]:
     renavigated = setup.renavigated_store()
     if renavigated is not None and not renavigated.is_file():
         kind = load_config(setup.preset).data.renavigation
-        settings = {**setup.settings("train"), BUILDER_SETTING[kind]: True}
+        settings = {**setup.settings("train"), "renavigation": kind}
         request = DataRequest(
             "train", renavigated, setup.alfred_root, setup.workers, setup.progress, settings
         )

@@ -58,20 +58,22 @@ def test_max_actions_is_checked(toy_library: SceneLibrary) -> None:
 
 def test_perturbed_episodes_name_their_expert_and_keep_instructions(toy_root: Path) -> None:
     expert = build_episodes("train", toy_root, progress=False).episodes
-    perturbed = build_episodes("train", toy_root, progress=False, perturb=True).episodes
+    perturbed = build_episodes("train", toy_root, progress=False, renavigation="perturbed").episodes
     assert len(perturbed) == len(expert)
     for ours, theirs in zip(perturbed, expert, strict=True):
         assert ours.trajectory_id == theirs.trajectory_id + PERTURBED
         assert ours.info["source_trajectory"] == theirs.trajectory_id
         assert [s.instruction for s in ours.subtasks] == [s.instruction for s in theirs.subtasks]
         assert len(ours) > len(theirs)
-    with pytest.raises(ValueError, match="exclude each other"):
-        build_episodes("train", toy_root, progress=False, perturb=True, renavigate=True)
+    with pytest.raises(ValueError, match="choose from scene, perturbed"):
+        build_episodes("train", toy_root, progress=False, renavigation="sideways")
 
 
 @pytest.mark.usefixtures("alfred_root")
 def test_real_valid_unseen_trials_perturb(alfred_root: Path) -> None:
-    report = build_episodes("valid_unseen", alfred_root, limit=60, progress=False, perturb=True)
+    report = build_episodes(
+        "valid_unseen", alfred_root, limit=60, progress=False, renavigation="perturbed"
+    )
     summary = report.summary()
     assert summary.get("renavigation_failed", 0) <= 0.02 * summary["trials"]  # 6 of 6,574 train
     assert all(e.info["replay_goal"] for e in report.episodes)

@@ -40,7 +40,7 @@ def test_renavigated_episodes_name_their_expert_and_keep_instructions(
     toy_root: Path, toy_library: SceneLibrary
 ) -> None:
     expert = build_episodes("train", toy_root, progress=False).episodes
-    renavigated = build_episodes("train", toy_root, progress=False, renavigate=True).episodes
+    renavigated = build_episodes("train", toy_root, progress=False, renavigation="scene").episodes
     assert len(renavigated) == len(expert)
     for ours, theirs in zip(renavigated, expert, strict=True):
         assert ours.trajectory_id == theirs.trajectory_id + RENAVIGATED
@@ -73,7 +73,9 @@ def test_an_unreachable_target_is_reported_not_kept(toy_library: SceneLibrary) -
 
 @pytest.mark.usefixtures("alfred_root")
 def test_most_real_valid_unseen_trials_renavigate(alfred_root: Path) -> None:
-    report = build_episodes("valid_unseen", alfred_root, limit=60, progress=False, renavigate=True)
+    report = build_episodes(
+        "valid_unseen", alfred_root, limit=60, progress=False, renavigation="scene"
+    )
     summary = report.summary()
     kept = summary["trials"] - summary.get("renavigation_failed", 0)
     assert kept >= 0.9 * summary["trials"]  # 96.5 % of the whole split

@@ -49,6 +49,8 @@ RENAVIGATED = "+scene"
 """The suffix of a renavigated trajectory's id (``split/task/trial+scene``)."""
 PERTURBED = "+perturbed"
 """The suffix of a trajectory with its arrivals knocked off their pose (``trial+perturbed``)."""
+RENAVIGATIONS = {"scene": (renavigate_trial, RENAVIGATED), "perturbed": (perturb_trial, PERTURBED)}
+"""Each way of replaying a trial other than the expert's own: its replay and id suffix."""
 
 
 def goto_template(target: str) -> str:
@@ -101,28 +103,28 @@ def trial_episodes(
     trial: Trial,
     record: bool = True,
     env: str = ENV_NAME,
-    renavigate: bool = False,
-    perturb: bool = False,
+    renavigation: str = "",
 ) -> tuple[list[Episode], dict[str, int]]:
     """The episodes of one trial (its expert replayed once) and alignment counts.
 
     Without ``record`` the replay keeps no view: the episodes' observations are an empty
     [T, 0] placeholder, for a caller that puts other observations in (ALFRED's ResNet
     features, :mod:`slhsp.envs.alfred.features`); ``env`` names the episodes' environment.
-    With ``renavigate`` the episodes are the trial's expert with the ``scene`` navigator's
-    paths in place of its GotoLocations (:mod:`slhsp.envs.alfred.renavigate`; trajectory id
-    ``split/task/trial+scene``, ``info['source_trajectory']`` the expert's); none, and a
-    ``renavigation_failed`` count, where that replay fails. With ``perturb`` they are the
-    trial's expert with every arrival before an interaction knocked off its pose and the way
-    back (:mod:`slhsp.envs.alfred.perturb`; trajectory id ``split/task/trial+perturbed``), in
-    the same way.
+    With ``renavigation="scene"`` the episodes are the trial's expert with the ``scene``
+    navigator's paths in place of its GotoLocations (:mod:`slhsp.envs.alfred.renavigate`;
+    trajectory id ``split/task/trial+scene``, ``info['source_trajectory']`` the expert's);
+    none, and a ``renavigation_failed`` count, where that replay fails. With ``"perturbed"``
+    they are the trial's expert with every arrival before an interaction knocked off its pose
+    and the way back (:mod:`slhsp.envs.alfred.perturb`; trajectory id
+    ``split/task/trial+perturbed``), in the same way.
     """
-    if renavigate and perturb:
-        raise ValueError("renavigate and perturb exclude each other")
-    if renavigate:
-        return _renavigated_episodes(trial, env, renavigate_trial(scene, trial), RENAVIGATED)
-    if perturb:
-        return _renavigated_episodes(trial, env, perturb_trial(scene, trial), PERTURBED)
+    if renavigation:
+        if renavigation not in RENAVIGATIONS:
+            raise ValueError(
+                f"renavigation {renavigation!r}: choose from {', '.join(RENAVIGATIONS)}"
+            )
+        replay_with, suffix = RENAVIGATIONS[renavigation]
+        return _renavigated_episodes(trial, env, replay_with(scene, trial), suffix)
     replay = replay_trial(scene, trial, record=record)
     actions, arguments = expert_actions(trial)
     observations = (
@@ -248,16 +250,14 @@ def build_episodes(
     progress: bool = True,
     record: bool = True,
     env: str = ENV_NAME,
-    renavigate: bool = False,
-    perturb: bool = False,
+    renavigation: str = "",
 ) -> BuildReport:
     """Replay every trial of ``split`` (or the first ``limit``) and make its episodes, sorted
-    by episode id (``record``, ``env``, ``renavigate`` and ``perturb``: see
-    :func:`trial_episodes`)."""
+    by episode id (``record``, ``env`` and ``renavigation``: see :func:`trial_episodes`)."""
     root = resolve_root(alfred_root)
     start = time.perf_counter()
     refs = split_refs(root, split, limit)
-    job = partial(trial_episodes, record=record, env=env, renavigate=renavigate, perturb=perturb)
+    job = partial(trial_episodes, record=record, env=env, renavigation=renavigation)
     results, skipped = map_trials(
         root, refs, job, workers=workers, skip_bad=skip_bad, progress=progress,
         description=f"episodes {split}",

@@ -19,6 +19,7 @@ import zlib
 
 import numpy as np
 
+from slhsp.data.episode import NO_ARGUMENT
 from slhsp.envs.alfred.actions import (
     LOOK_DOWN,
     LOOK_UP,
@@ -65,14 +66,11 @@ def perturb_trial(
 
 def _knock(state: State, rng: np.random.Generator, max_actions: int) -> list[tuple[int, int]]:
     """Knock the agent off its pose (unrecorded); the way back to it, as steps."""
-    from slhsp.data.episode import NO_ARGUMENT
-
     pose = (state.cell, state.rotation, state.horizon)
     for _ in range(int(rng.integers(1, max_actions + 1))):
         for action in rng.permutation(KNOCKS):
             if not execute(state, int(action), NO_ARGUMENT):
                 break
-    state.last_failed = False
     back = path_back(state, pose)
     if back is None:  # cannot happen on a connected floor; stay where the knock left it
         return []

@@ -39,23 +39,24 @@ def _check(root: str | None) -> None:
 
 def _build(request: DataRequest, log: Log) -> list[str]:
     """The split's expert replayed in the simulator: settings ``limit`` (first N trials),
-    ``skip_bad`` (skip unreadable trials; experiments do), ``renavigate`` (the ``scene``
-    navigator's paths in place of the expert's Go tos) and ``perturb`` (each arrival knocked
-    off its pose, and the way back)."""
+    ``skip_bad`` (skip unreadable trials; experiments do) and ``renavigation`` (``scene``: the
+    ``scene`` navigator's paths in place of the expert's Go tos; ``perturbed``: each arrival
+    knocked off its pose, and the way back)."""
     from slhsp.data.store import save_episodes
     from slhsp.envs.alfred.episodes import build_episodes
 
     settings = dict(request.settings)
-    unknown = set(settings) - {"limit", "skip_bad", "renavigate", "perturb"}
+    unknown = set(settings) - {"limit", "skip_bad", "renavigation"}
     if unknown:
-        raise ValueError(f"ALFRED data takes limit=N, skip_bad=true|false, renavigate=true|false "
-                         f"and perturb=true|false, not {', '.join(sorted(unknown))}")  # fmt: skip
+        raise ValueError(
+            "ALFRED data takes limit=N, skip_bad=true|false and renavigation=scene|perturbed, "
+            f"not {', '.join(sorted(unknown))}"
+        )
     log(f"data: building ALFRED {request.split} episodes into {request.out}")
     report = build_episodes(
         request.split, request.root, workers=request.workers or 2,
         limit=settings.get("limit"), skip_bad=bool(settings.get("skip_bad", True)),
-        progress=request.progress, renavigate=bool(settings.get("renavigate", False)),
-        perturb=bool(settings.get("perturb", False)),
+        progress=request.progress, renavigation=str(settings.get("renavigation", "")),
     )  # fmt: skip
     if not report.episodes:
         raise ValueError(f"no episodes built for ALFRED split {request.split}")
