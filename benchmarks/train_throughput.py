@@ -14,11 +14,16 @@ the work per step is the same. Units: real timesteps (separator, skills), instru
 
 ``--kernels`` times bare steps instead, with torch's dropout and loop AdamW
 (``trainer.fast_dropout=false trainer.fused_optimizer=false``) against the trainer's kernels,
-alternating, and prints the speed-up.
+alternating, and prints the speed-up. ``--compile`` times bare steps of the stage's loss as
+it is against the same under ``torch.compile`` (inductor, dynamic shapes: the batches' lengths
+vary), alternating, after one untimed pass over every batch (which compiles each shape; its
+time is printed too).
 
     .venv/bin/python benchmarks/train_throughput.py --config cpu --train data/alfred/train.npz
     .venv/bin/python benchmarks/train_throughput.py --config cpu --train data/alfred/train.npz \
         --kernels --threads 1
+    .venv/bin/python benchmarks/train_throughput.py --config cpu --train data/alfred/train.npz \
+        --compile --threads 1 --stages skills,describer
     .venv/bin/python benchmarks/train_throughput.py --config babyai --train boss.npz
     .venv/bin/python benchmarks/train_throughput.py --config tiny --synthetic 200
 """
@@ -63,6 +68,10 @@ def main() -> None:
         "--kernels", action="store_true",
         help="compare bare steps with torch's dropout and loop AdamW against the trainer's kernels",
     )  # fmt: skip
+    parser.add_argument(
+        "--compile", action="store_true",
+        help="compare bare steps as they are against the same under torch.compile",
+    )  # fmt: skip
     args = parser.parse_args()
     rows = []
     with tempfile.TemporaryDirectory() as folder:
@@ -72,6 +81,9 @@ def main() -> None:
             job = _job(run, name)
             if args.kernels:
                 rows.append(_kernel_rates(name, job, config, args.repeats))
+                continue
+            if args.compile:
+                rows.append(_compiled_rates(name, job, config, args.repeats))
                 continue
             started = time.perf_counter()
             _warm_up(job, config)
@@ -128,6 +140,33 @@ def _kernel_rates(name: str, job: StageJob, config, repeats: int) -> dict:  # ty
     )
     return {"stage": name, "torch_units_per_s": torch_rate, "trainer_units_per_s": trainer_rate,
             "speedup": trainer_rate / torch_rate, "rates": rates}  # fmt: skip
+
+
+def _compiled_rates(name: str, job: StageJob, config, repeats: int) -> dict:  # type: ignore[no-untyped-def]
+    """Bare units/s of the loss as it is and under torch.compile, alternating, medians; the
+    ratio and the compiling pass's time."""
+    batches = trainer_batches(job.dataset, job.collate, job.optim.batch_size, 0, 0, job.lengths)
+    compiled = torch.compile(job.loss_fn, dynamic=True)
+    losses = {"eager": job.loss_fn, "compiled": compiled}
+    _warm_up(job, config)
+    started = time.perf_counter()
+    bare_step_rate(job.model, compiled, batches, job.optim, config.trainer)  # every shape
+    compiling = time.perf_counter() - started
+    rates: dict[str, list[float]] = {kind: [] for kind in losses}
+    for _ in range(repeats):
+        for kind, loss in losses.items():
+            rates[kind].append(bare_step_rate(job.model, loss, batches, job.optim, config.trainer))
+    eager_rate, compiled_rate = (statistics.median(rates[k]) for k in losses)
+    print(
+        f"{name:>10}: eager {eager_rate:9.1f} units/s, torch.compile {compiled_rate:9.1f} "
+        f"units/s, x{compiled_rate / eager_rate:.3f} (compiling pass {compiling:.1f} s, "
+        f"{len(batches)} batches, {torch.get_num_threads()} threads)",
+        flush=True,
+    )
+    return {
+        "stage": name, "eager_units_per_s": eager_rate, "compiled_units_per_s": compiled_rate,
+        "speedup": compiled_rate / eager_rate, "compiling_s": compiling, "rates": rates,
+    }  # fmt: skip
 
 
 def _warm_up(job: StageJob, config) -> None:  # type: ignore[no-untyped-def]

@@ -11,10 +11,11 @@ import torch
 
 from slhsp.agent import HierarchicalAgent
 from slhsp.agent.gym import act_in_gym
-from slhsp.agent.parts import ArgumentRules
+from slhsp.agent.parts import ArgumentRules, ArrivalRule
 from slhsp.agent.planners import DescriberPlanner
 from slhsp.agent.policy import (
     END_OF_PLAN,
+    IN_REACH,
     MAX_SUBTASK_STEPS,
     MAX_SUBTASKS,
     STOPPED,
@@ -391,6 +392,56 @@ def test_an_interaction_acts_only_on_a_class_the_observation_shows(
     agent.arguments = ArgumentRules(shows([2]), affordances)  # none afforded in view: seen
     assert chosen() == 2
     assert not AgentConfig().arguments_afford
+
+
+def test_a_walked_go_to_ends_where_the_rule_says_the_next_instruction_can_act(
+    synthetic_run: Path,
+) -> None:
+    agent = HierarchicalAgent.load(synthetic_run)
+    agent.threshold = 1.0  # the separator never ends a subtask
+    asked: list[tuple[str, str]] = []
+
+    def arrived(observation: np.ndarray, text: str, following: str) -> bool | None:
+        asked.append((text, following))
+        return len(asked) == 2
+
+    agent.arrival = ArrivalRule(arrived)
+    episode = EPISODES[0]
+    observation = SyntheticEnv().reset(episode)
+    state = agent.start([episode.goal])
+    agent.set_plans(state, [["go to the box", "pick up the box"]])
+    agent.act(state, [observation])  # the Go to is given at this step: nothing to ask yet
+    agent.act(state, [observation], forced_actions=[0])  # a forced step: not asked
+    assert asked == []
+    agent.act(state, [observation])  # asked: not yet
+    assert asked == [("go to the box", "pick up the box")] and state.plans[0] == ["go to the box"]
+    agent.act(state, [observation])  # arrived: ended before acting, the next one acts
+    assert len(asked) == 2 and state.plans[0] == ["go to the box", "pick up the box"]
+    assert state.subtask_causes[0] == IN_REACH and int(state.subtask_steps[0]) == 1
+    assert AgentConfig().arrival == "separator"
+    assert HierarchicalAgent.load(synthetic_run).arrival is None
+
+
+def test_with_in_reach_only_the_separator_does_not_end_a_go_to_that_has_not_arrived(
+    synthetic_run: Path,
+) -> None:
+    agent = HierarchicalAgent.load(synthetic_run)
+    readings: list[bool | None] = [False, False, None]
+    agent.arrival = ArrivalRule(lambda observation, text, following: readings.pop(0), only=True)
+    episode = EPISODES[0]
+    observation = SyntheticEnv().reset(episode)
+    state = agent.start([episode.goal])
+    agent.set_plans(state, [["go to the box", "pick up the box"]])
+    agent.threshold = 1.0
+    agent.act(state, [observation])  # the Go to is given
+    agent.threshold = 0.0  # from now on the separator would end every subtask at once
+    for _ in range(2):  # not arrived: its end is not taken
+        agent.act(state, [observation])
+    assert state.plans[0] == ["go to the box"] and not state.needs_instruction[0]
+    assert int(state.subtask_steps[0]) == 3
+    agent.act(state, [observation])  # the rule cannot tell: the separator ends it
+    assert state.needs_instruction[0] and state.subtask_causes[0] == SUBTASK_DONE
+    assert readings == []
 
 
 def test_without_its_describer_the_agent_follows_the_plan_oracle_as_its_describer_would(

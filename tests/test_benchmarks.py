@@ -37,6 +37,20 @@ def test_train_throughput_compares_the_kernels_of_every_stage(tmp_path: Path) ->
         assert len(row["rates"]["torch"]) == len(row["rates"]["trainer"]) == 1
 
 
+def test_train_throughput_compares_a_stage_as_it_is_and_compiled(tmp_path: Path) -> None:
+    out = tmp_path / "compiled.json"
+    subprocess.run(
+        [sys.executable, str(REPO / "benchmarks" / "train_throughput.py"), "--config", "tiny",
+         "--synthetic", "12", "--compile", "--stages", "prior", "--repeats", "1", "--threads", "1",
+         "--json", str(out)],
+        check=True, capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    (row,) = json.loads(out.read_text())
+    assert row["stage"] == "prior" and row["compiling_s"] > 0
+    assert row["speedup"] == row["compiled_units_per_s"] / row["eager_units_per_s"] > 0
+    assert len(row["rates"]["eager"]) == len(row["rates"]["compiled"]) == 1
+
+
 def _benchmark(name: str) -> ModuleType:
     spec = importlib.util.spec_from_file_location(name, REPO / "benchmarks" / f"{name}.py")
     assert spec is not None and spec.loader is not None

@@ -166,6 +166,11 @@ class PriorConfig(StageConfig):
     observation_dropout: float = Field(
         0.0, ge=0, lt=1, description="observation prior: training examples that see no o_m"
     )
+    # not in the paper (False = the paper): p(z | g_j, g_j+1), the prior also reads the planned
+    # instruction after this one, so that a Go to can head for what the next step acts on
+    following: bool = Field(
+        False, description="the prior also reads the next planned instruction (none after the last)"
+    )
 
 
 class PolicyConfig(StageConfig):
@@ -316,6 +321,16 @@ class AgentConfig(_Section):
     # the paper's decoder reads the instruction only through the skill z
     arguments_named: bool = Field(
         False, description="interactions act on an object class the instruction names"
+    )
+    # not in the paper ("separator" = the paper: the separator ends every subtask): a "Go to"
+    # the policy walks (no navigator) ends, before its next action, once the observation shows
+    # in reach the object the next planned instruction acts on (EnvSpec.shows_in_reach;
+    # ALFRED: the first class it names that the agent does not hold): "in_reach" beside the
+    # separator, "in_reach_only" in its place for every Go to whose next instruction names an
+    # object (such a Go to otherwise walks to agent.max_subtask_steps). The paper's separator
+    # reads the goal, not the instructions: it cannot know what a Go to is for
+    arrival: Literal["separator", "in_reach", "in_reach_only"] = Field(
+        "separator", description="what ends a Go to the policy walks"
     )
     # not in the paper: with a navigator (+nav), a "Go to" whose object the navigator finds
     # nowhere in the scene (navigator_refused "absent") is not handed to the policy; the

@@ -93,3 +93,17 @@ def test_observation_dropout_hides_the_observation_in_training_only() -> None:
     assert torch.allclose(*hidden)
     seen = prior.eval()(text, mask, start).mean, prior(text, mask, moved).mean
     assert not torch.allclose(*seen)
+
+
+def test_a_prior_that_reads_the_next_instruction_reads_each_with_the_one_after_it() -> None:
+    from slhsp.models.prior import FOLLOWED_BY, prior_input, prior_inputs
+
+    plan = ["go to the desk", "pick up the clock", "go to the lamp"]
+    assert prior_inputs(plan, False) == plan
+    assert prior_inputs(plan, True) == [
+        f"go to the desk{FOLLOWED_BY}pick up the clock",
+        f"pick up the clock{FOLLOWED_BY}go to the lamp",
+        "go to the lamp",  # the last reads itself alone, as in training
+    ]
+    assert prior_input("go to the desk", None, True) == "go to the desk"
+    assert prior_input("go to the desk", "pick up the clock", False) == "go to the desk"

@@ -58,6 +58,41 @@ def test_observation_prior_trains_and_drives_the_agent(synthetic_run: Path, tmp_
     assert len(results) == len(episodes) and all(r.steps > 0 for r in results)
 
 
+def test_a_prior_that_reads_the_next_instruction_trains_and_is_handed_it_online(
+    synthetic_run: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from slhsp.agent.skills import SkillController
+    from slhsp.evaluation.offline import evaluate_offline
+
+    run = retrained(synthetic_run, tmp_path / "run", "prior", "prior.following=true")
+    metrics = json.loads((run / "metrics.json").read_text())["prior"]["valid"]
+    models = load_models(run, "cpu", ("skills", "prior"))
+    assert models.prior is not None and models.prior.reads_following
+    episodes = VALID["valid"]
+    # the teacher-forced figures read the texts the prior stage's figures read
+    predict = lambda eps, s: slhsp_teacher_forced(models, eps, s)  # noqa: E731
+    (result,) = evaluate_offline(predict, episodes, ["plan"])
+    assert result.metrics["v_exact"] == pytest.approx(
+        100 * metrics["z_from_prior_plan"]["exact_accuracy"]
+    )
+    handed: list[tuple[list[str], list[str | None]]] = []
+    condition = SkillController.condition
+
+    def spy(self, rows, which, goals, instructions, observations, following=None):  # type: ignore[no-untyped-def]
+        handed.append((list(instructions), list(following or [])))
+        condition(self, rows, which, goals, instructions, observations, following)
+
+    monkeypatch.setattr(SkillController, "condition", spy)
+    agent = HierarchicalAgent.load(run)
+    assert agent.controller.reads_following
+    plans = [[s.plan_text or "" for s in e.subtasks] for e in episodes[:2]]
+    state = agent.start([e.goal for e in episodes[:2]])
+    agent.set_plans(state, plans)
+    agent.act(state, [SyntheticEnv().reset(e) for e in episodes[:2]])
+    assert handed == [([p[0] for p in plans], [p[1] if len(p) > 1 else None for p in plans])]
+    assert not HierarchicalAgent.load(synthetic_run).controller.reads_following
+
+
 def test_grounded_describer_trains_and_plans_in_closed_loop(
     synthetic_run: Path, tmp_path: Path
 ) -> None:

@@ -24,7 +24,7 @@ from pathlib import Path
 import torch
 
 from slhsp.agent.lockstep import LockstepAgent
-from slhsp.agent.parts import argument_rules
+from slhsp.agent.parts import argument_rules, arrival_rule
 from slhsp.agent.planners import DescriberPlanner
 from slhsp.agent.separator import SeparatorTerminator
 from slhsp.agent.skills import SkillController
@@ -67,6 +67,7 @@ class HierarchicalAgent(LockstepAgent):
             chosen if chosen is not None else models.boundary_threshold,
             device,
             argument_rules(models, config),
+            arrival_rule(models, config),
         )
         self.models = models
 

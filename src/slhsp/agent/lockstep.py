@@ -25,6 +25,7 @@ from torch import Tensor
 
 from slhsp.agent.parts import (
     ArgumentRules,
+    ArrivalRule,
     Controller,
     Planner,
     Terminator,
@@ -34,6 +35,7 @@ from slhsp.agent.parts import (
 )
 from slhsp.agent.planners import GivenPlans, assign_instructions
 from slhsp.agent.policy import (
+    IN_REACH,
     MAX_SUBTASK_STEPS,
     STOP_ACTION,
     STOPPED,
@@ -75,6 +77,19 @@ def close_cut_subtask(state: AgentState, episode: int) -> None:
         memory.end_subtask(timed_out=False, observed=True)
 
 
+def put_instruction(state: AgentState, episode: int, text: str) -> None:
+    """Make ``text`` the episode's current instruction: in place of the current one if no step
+    was taken under it, else as a new subtask after it (the cut one gets its verdict)."""
+    if state.instructions[episode] is not None and state.subtask_steps[episode] == 0:
+        state.plans[episode][-1] = text
+    else:
+        close_cut_subtask(state, episode)
+        state.plans[episode].append(text)
+    state.instructions[episode] = text
+    state.needs_instruction[episode] = False
+    state.subtask_steps[episode] = 0
+
+
 def condition_pending(controller: Controller, state: AgentState, observations: Tensor) -> None:
     """Condition the controller rows whose episode has a new instruction, with the current
     observations [R, *obs] of all rows."""
@@ -83,11 +98,35 @@ def condition_pending(controller: Controller, state: AgentState, observations: T
         return
     episodes = [state.rows[row] for row in chosen]
     which = torch.as_tensor(chosen, device=observations.device)
+    ahead = (
+        {"following": [state.following(i) for i in episodes]}
+        if getattr(controller, "reads_following", False)
+        else {}
+    )
     controller.condition(
         state.controller, which, [state.goals[i] for i in episodes],
-        [state.instructions[i] or "" for i in episodes], observations[which],
+        [state.instructions[i] or "" for i in episodes], observations[which], **ahead,
     )  # fmt: skip
     state.unconditioned[episodes] = False
+
+
+def end_arrivals(
+    agent: LockstepAgent,
+    state: AgentState,
+    observations: Sequence[np.ndarray | None] | np.ndarray,
+    forced_actions: Sequence[int] | None,
+) -> set[int]:
+    """End the walked Go tos that have arrived by ``agent.arrival`` (after a step at least);
+    returns the episodes whose Go to the separator may not end at this step (``in_reach_only``:
+    those the rule reads as not arrived yet)."""
+    rule = agent.arrival
+    if rule is None:
+        return set()
+    readings = rule.readings(state, observations, forced_actions)
+    for i, arrived in readings.items():
+        if arrived and state.subtask_steps[i] > 0:
+            agent._end(state, i, IN_REACH)
+    return {i for i, arrived in readings.items() if not arrived} if rule.only else set()
 
 
 def drop_finished(state: AgentState, device: torch.device) -> None:
@@ -115,9 +154,11 @@ class LockstepAgent:
         threshold: float,
         device: str | torch.device = "cpu",
         arguments: ArgumentRules | None = None,
+        arrival: ArrivalRule | None = None,
     ) -> None:
         self.planner = planner
         self.arguments = arguments or ArgumentRules()  # what an interaction may name
+        self.arrival = arrival  # agent.arrival: what ends a walked Go to beside the separator
         self.controller = controller
         self.terminator = terminator
         self.space = space
@@ -221,7 +262,9 @@ class LockstepAgent:
         if len(observations) != count:
             raise ValueError(f"{len(observations)} observations for {count} episodes")
         observe_all(state, observations)
+        walking: set[int] = set()  # walked Go tos the separator may not end now
         if not state.low_level:
+            walking = end_arrivals(self, state, observations, forced_actions)
             self.plan(state)
         drop_finished(state, self.device)
         actions = np.full(count, -1, dtype=np.int64)
@@ -251,7 +294,7 @@ class LockstepAgent:
             state.end_probability[i] = probabilities[row]
             if forced[row]:
                 continue
-            if probabilities[row] > self.threshold:
+            if probabilities[row] > self.threshold and i not in walking:
                 self._end(state, i, SUBTASK_DONE)
             elif state.subtask_steps[i] >= self.config.max_subtask_steps:
                 self._end(state, i, MAX_SUBTASK_STEPS)
@@ -311,14 +354,7 @@ class LockstepAgent:
         """
         if state.done[episode]:
             raise ValueError(f"episode {episode} is done")
-        if state.instructions[episode] is not None and state.subtask_steps[episode] == 0:
-            state.plans[episode][-1] = text
-        else:
-            close_cut_subtask(state, episode)
-            state.plans[episode].append(text)
-        state.instructions[episode] = text
-        state.needs_instruction[episode] = False
-        state.subtask_steps[episode] = 0
+        put_instruction(state, episode, text)
         self._condition(state, [episode])
 
     replan = replan_instead  # agent.replan_absent: slhsp.agent.replanning

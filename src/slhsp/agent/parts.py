@@ -25,7 +25,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from slhsp.agent.policy import Predictions, Prefix
+from slhsp.agent.policy import AgentState, Predictions, Prefix
 from slhsp.config import AgentConfig
 from slhsp.data.episode import NO_ARGUMENT, Episode
 from slhsp.envs.base import ObservationSpec
@@ -278,6 +278,51 @@ def argument_rules(models: RunModels, config: AgentConfig) -> ArgumentRules:
         None if table is None else torch.from_numpy(table),
         named,
     )
+
+
+InReach = Callable[[np.ndarray, str, str], bool | None]
+"""``(observation, instruction, next instruction)`` -> whether a Go to has arrived where the next
+step can act, None where it cannot tell (:attr:`slhsp.envs.spec.EnvSpec.shows_in_reach`)."""
+
+
+@dataclass(frozen=True)
+class ArrivalRule:
+    """``agent.arrival``: a Go to the policy walks ends once the rule reads that what the next
+    instruction acts on is in reach; with ``only``, the separator does not end one the rule can
+    read (it walks until then, or to ``agent.max_subtask_steps``)."""
+
+    reads: InReach
+    only: bool = False
+
+    def readings(
+        self,
+        state: AgentState,
+        observations: Sequence[np.ndarray | None] | np.ndarray,
+        forced_actions: Sequence[int] | None = None,
+    ) -> dict[int, bool]:
+        """Whether each running episode that walks a Go to the rule can read (no forced action
+        now, no instruction pending) has arrived."""
+        found: dict[int, bool] = {}
+        for i in state.running:
+            seen = observations[i]
+            if state.needs_instruction[i] or seen is None:
+                continue
+            if forced_actions is not None and forced_actions[i] >= 0:
+                continue
+            text, after = state.instructions[i] or "", state.following(i) or ""
+            arrived = self.reads(np.asarray(seen), text, after)
+            if arrived is not None:
+                found[i] = arrived
+        return found
+
+
+def arrival_rule(models: RunModels, config: AgentConfig) -> ArrivalRule | None:
+    """The rule ``agent.arrival`` asks for, as the run's environment reads it (None: the
+    separator alone, or nothing to read)."""
+    spec = environment_spec(models.config.data.env)
+    if config.arrival == "separator" or spec is None or spec.shows_in_reach is None:
+        return None
+    return ArrivalRule(spec.shows_in_reach, config.arrival == "in_reach_only")
 
 
 def observation_tensor(

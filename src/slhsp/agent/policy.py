@@ -34,6 +34,7 @@ END_OF_PLAN = "end_of_plan"
 MAX_SUBTASKS = "max_subtasks"
 SUBTASK_DONE = "subtask_done"
 MAX_SUBTASK_STEPS = "max_subtask_steps"
+IN_REACH = "in_reach"  # agent.arrive_in_reach: a Go to ended where the next step can act
 STOPPED = "stopped"
 STOP_ACTION = "stop_action"
 
@@ -119,6 +120,14 @@ class AgentState:
         self.done[i] = True
         self.reasons[i] = reason
         self.needs_instruction[i] = False
+
+    def following(self, i: int) -> str | None:
+        """The instruction planned after episode i's current one (None: none planned yet)."""
+        ahead = self.planned[i] if i < len(self.planned) else []
+        done = self.plans[i]
+        if len(ahead) > len(done) and ahead[: len(done)] == done:
+            return ahead[len(done)]
+        return None
 
     def note_subtask_end(self, i: int, cause: str) -> None:
         """Record why episode i's current subtask ended."""

@@ -20,6 +20,7 @@ from slhsp.agent.policy import Predictions
 from slhsp.agent.texts import TextIds
 from slhsp.data.episode import NO_ARGUMENT, Episode
 from slhsp.models.observation import previous_actions
+from slhsp.models.prior import prior_input
 from slhsp.training.run import RunModels
 
 
@@ -46,6 +47,8 @@ class SkillController:
         self.sample_skill = sample_skill
         self.generator = generator
         self.start_token = self.skills.actions.start
+        # p(z | g_j, g_j+1): the agent hands ``condition`` the instruction planned after each
+        self.reads_following = self.prior.reads_following
 
     def start(self, goals: Sequence[str]) -> SkillRows:
         """Fresh decoder caches, z = 0 and the start token."""
@@ -82,11 +85,17 @@ class SkillController:
         goals: list[str],
         instructions: list[str],
         observations: Tensor,
+        following: Sequence[str | None] | None = None,
     ) -> None:
         """z of each new instruction: the prior's mean, or a sample from it (p(z | g), or
-        p(z | g, o_m) at the observation where the instruction starts)."""
+        p(z | g, o_m) at the observation where the instruction starts; with ``following``, the
+        instructions planned after them, p(z | g_j, g_j+1))."""
         assert isinstance(rows, SkillRows) and rows.z is not None
         start = observations if self.prior.reads_observation else None
+        if following is not None:
+            reads = self.prior.reads_following
+            pairs = zip(instructions, following, strict=True)
+            instructions = [prior_input(g, after, reads) for g, after in pairs]
         prior = self.prior(*self.texts.batch(instructions), start)
         if self.sample_skill:
             noise = torch.randn(prior.mean.shape, generator=self.generator, device=which.device)

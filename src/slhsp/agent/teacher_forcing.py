@@ -38,6 +38,7 @@ from slhsp.agent.instructions import SKILL_SOURCES, mask_unplanned, subtask_text
 from slhsp.agent.policy import Predictions, TeacherForced
 from slhsp.data.episode import Episode
 from slhsp.data.text import encode_texts
+from slhsp.models.prior import prior_inputs
 from slhsp.training.examples import SkillExample, ends_of, start_observations, steps_of
 from slhsp.training.run import RunModels, load_models
 from slhsp.training.validation import greedy_actions, posterior_parameters, prior_means
@@ -50,20 +51,22 @@ def _prior_skills(
     device: torch.device | str,
 ) -> list[np.ndarray]:
     """The prior's mean of each subtask's text (at the subtask's start observation when the
-    prior reads one)."""
+    prior reads one; and the next subtask's text when it reads that)."""
     assert models.prior is not None
     limit = models.config.model.max_text_tokens
+    reads = models.prior.reads_following
+    inputs = [prior_inputs([text or "" for text in row], reads) for row in texts]
     if models.prior.reads_observation:
-        flat = [text or "" for row in texts for text in row]
+        flat = [text for row in inputs for text in row]
         ids = [tuple(row) for row in encode_texts(models.tokenizer, flat, limit)]
         starts = [o for e in episodes for o in start_observations(e)]
         means = prior_means(models.prior, ids, 256, device, starts)
-        offsets = np.cumsum([0, *(len(row) for row in texts)])
+        offsets = np.cumsum([0, *(len(row) for row in inputs)])
         return [np.stack(means[a:b]) for a, b in itertools.pairwise(offsets)]
-    unique = sorted({text or "" for row in texts for text in row})
+    unique = sorted({text for row in inputs for text in row})
     ids = [tuple(row) for row in encode_texts(models.tokenizer, unique, limit)]
     mean_of = dict(zip(unique, prior_means(models.prior, ids, 256, device), strict=True))
-    return [np.stack([mean_of[text or ""] for text in row]) for row in texts]
+    return [np.stack([mean_of[text] for text in row]) for row in inputs]
 
 
 def _diagnostic_skills(

@@ -31,6 +31,7 @@ from slhsp.agent.parts import (
     PrefixBatch,
     Terminator,
     argument_rules,
+    arrival_rule,
 )
 from slhsp.agent.planners import DescriberPlanner, GoalPlanner
 from slhsp.agent.policy import Predictions, TeacherForced
@@ -195,7 +196,7 @@ def baseline_agent(
     threshold = chosen if chosen is not None else models.boundary_threshold
     return LockstepAgent(
         planner, controller, terminator, models.spaces.action, models.spaces.observation,
-        config, threshold, device, argument_rules(models, config),
+        config, threshold, device, argument_rules(models, config), arrival_rule(models, config),
     )  # fmt: skip
 
 

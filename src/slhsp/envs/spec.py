@@ -101,6 +101,11 @@ class EnvSpec:
     named_arguments: Callable[[str], Sequence[int]] | None = None
     """The argument classes an instruction can name, for ``agent.arguments_named`` (None: it
     cannot read them, and arguments are never restricted by them)."""
+    shows_in_reach: Callable[[np.ndarray, str, str], bool | None] | None = None
+    """``(observation, instruction, next instruction)``: whether the observation shows in reach
+    what the next instruction acts on, where ``instruction`` is a navigation one and the next
+    names an object (else None), for ``agent.arrival`` (None: it cannot tell, and only the
+    separator ends a Go to)."""
 
     def __post_init__(self) -> None:
         if not self.splits or self.splits[0] != "train":

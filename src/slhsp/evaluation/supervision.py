@@ -70,7 +70,7 @@ SUCCESS, SUBTASK_FAILED, PLAN_ENDED = "success", "subtask_failed", "plan_ended"
 PLAN_ENDS = ("policy:end_of_plan", "policy:max_subtasks")
 MAX_ROUNDS = 1000
 """Bound on plan / end-subtask rounds in one step (zero-length paths end at once)."""
-_POLICY_ENDS = {"subtask_done": SEPARATOR, "max_subtask_steps": STEP_LIMIT}
+_POLICY_ENDS = {"subtask_done": SEPARATOR, "max_subtask_steps": STEP_LIMIT, "in_reach": "in_reach"}
 
 
 @dataclass(frozen=True)
@@ -396,13 +396,8 @@ class Supervisor:
 
 def _following(state: Any, i: int) -> str | None:
     """The instruction the policy has planned after episode i's current one, if it has."""
-    planned = getattr(state, "planned", None)
-    if not planned:
-        return None
-    ahead, done = planned[i], state.plans[i]
-    if len(ahead) > len(done) and ahead[: len(done)] == done:
-        return ahead[len(done)]
-    return None
+    following = getattr(state, "following", None)
+    return following(i) if following is not None else None
 
 
 def _replanned_ahead(policy: Any, state: Any, env: Environment, i: int) -> list[str]:

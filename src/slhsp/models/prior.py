@@ -10,9 +10,16 @@ subtask's first step, encoded as the skill decoder encodes observations; the poo
 the observation vector are joined by a small MLP before the Gaussian head. The loss is the same.
 ``prior.observation_dropout`` zeroes the whole observation vector of that share of the training
 examples, so that the prior cannot lean on the observation alone (it overfits without).
+
+Beyond the paper (``prior.following``): p_rho(z | g_j, g_j+1) reads the instruction and the
+planned one after it, joined by the end-of-text token (:func:`prior_inputs`; the last
+instruction of a plan reads itself alone). A "Go to the desk" followed by "Pick up the clock"
+can then mean the side of the desk where the clock is, which q's segment shows.
 """
 
 from __future__ import annotations
+
+from collections.abc import Sequence
 
 import torch
 from torch import Tensor, nn
@@ -36,9 +43,11 @@ class SkillPrior(nn.Module):
         config: ModelConfig,
         observation: ObservationSpec | None = None,
         observation_dropout: float = 0.0,
+        following: bool = False,
     ) -> None:
         super().__init__()
         self.observation_dropout = observation_dropout
+        self.reads_following = following  # p(z | g_j, g_j+1): texts from prior_inputs
         self.language = LanguageEncoder(vocab_size, config)
         self.head = GaussianHead(config.d_model, config.z_dim)
         self.observation = (
@@ -79,6 +88,23 @@ class SkillPrior(nn.Module):
         return LossOutput(
             total=kl.sum(), count=float(kl.shape[0]), metrics={"mean_distance": distance.sum()}
         )
+
+
+FOLLOWED_BY = " </s> "
+"""Between an instruction and the next one in the text of a prior that reads both."""
+
+
+def prior_input(instruction: str, following: str | None, reads_following: bool) -> str:
+    """The text a prior reads for ``instruction`` when ``following`` is planned after it."""
+    if not reads_following or not following:
+        return instruction
+    return f"{instruction}{FOLLOWED_BY}{following}"
+
+
+def prior_inputs(instructions: Sequence[str], reads_following: bool) -> list[str]:
+    """The texts a prior reads for each instruction of one plan, in order."""
+    after: list[str | None] = [*instructions[1:], None]
+    return [prior_input(g, f, reads_following) for g, f in zip(instructions, after, strict=True)]
 
 
 def prior_of_batch(prior: SkillPrior, batch: dict[str, Tensor]) -> Normal:

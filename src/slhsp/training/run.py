@@ -269,9 +269,13 @@ def build_skills(config: Config, spaces: Spaces, vocab_size: int) -> SkillModel:
 
 
 def build_prior(config: Config, vocab_size: int, spaces: Spaces) -> SkillPrior:
-    """An untrained skill prior (reading the start observation if ``prior.observation``)."""
+    """An untrained skill prior (reading the start observation if ``prior.observation``, the
+    next instruction if ``prior.following``)."""
     observation = spaces.observation if config.prior.observation else None
-    return SkillPrior(vocab_size, config.model, observation, config.prior.observation_dropout)
+    return SkillPrior(
+        vocab_size, config.model, observation, config.prior.observation_dropout,
+        config.prior.following,
+    )  # fmt: skip
 
 
 def require_stage(run_dir: Path, stage: str, needed_by: str) -> Path:

@@ -60,7 +60,7 @@ from slhsp.methods import find_method
 from slhsp.models.describer import Describer
 from slhsp.models.plan_describer import PlanDescriber, describer_class
 from slhsp.models.planning import InstructionWriter
-from slhsp.models.prior import prior_of_batch
+from slhsp.models.prior import prior_inputs, prior_of_batch
 from slhsp.models.retrieval_describer import RetrievalDescriber
 from slhsp.models.separator import Separator, inverse_frequency_weights
 from slhsp.training import distributed
@@ -787,7 +787,7 @@ def prior_stage(run: Run) -> None:
         out: dict[str, Any] = {}
         starts = [o for e in episodes for o in start_observations(e)]
         for name, text_of in (("plan", _plan_text), ("human", _human_text)):
-            texts = [run.text_ids(text_of(s)) for e in episodes for s in e.subtasks]
+            texts = [run.text_ids(t) for e in episodes for t in _prior_texts(run, e, text_of)]
             means = per_episode(prior_means(prior, texts, EVAL_BATCH, run.device, starts), episodes)
             out[f"kl_{name}"] = prior_kl(prior, texts, flat, EVAL_BATCH, run.device, starts)
             out[f"z_from_prior_{name}"] = _decoder(run, skills, episodes, means)
@@ -809,15 +809,20 @@ def prior_job(run: Run, skills: Any) -> StageJob:
     targets = skill_targets(run, skills, annotated)
     reads = cfg.prior.observation
     examples = [
-        PriorExample(run.text_ids(s.plan_text or ""), mean[j], std[j], start if reads else None)
+        PriorExample(run.text_ids(text), mean[j], std[j], start if reads else None)
         for episode, (mean, std) in zip(annotated, targets, strict=True)
-        for j, (s, start) in enumerate(
-            zip(episode.subtasks, start_observations(episode), strict=True)
+        for j, (text, start) in enumerate(
+            zip(_prior_texts(run, episode, _plan_text), start_observations(episode), strict=True)
         )
     ]
     seed_initialisation(run, "prior")
     prior = build_prior(cfg, run.vocab_size, run.spaces)
     return StageJob("prior", prior, _prior_loss, examples, collate_prior, cfg.prior, units=None)
+
+
+def _prior_texts(run: Run, episode: Episode, text_of: Callable[[Any], str]) -> list[str]:
+    """What the prior reads for each subtask of ``episode`` (``prior.following``: and the next)."""
+    return prior_inputs([text_of(s) for s in episode.subtasks], run.config.prior.following)
 
 
 def _plan_text(subtask: Any) -> str:

@@ -106,3 +106,36 @@ def test_an_interaction_names_a_class_its_instruction_names() -> None:
     picked = rules.greedy(scores, torch.as_tensor(observation), actions, texts)
     # the named movable; the named receptacle; nothing named: the decoder's choice
     assert [CLASSES[int(i)] for i in picked] == ["Apple", "Fridge", "Tomato"]
+
+
+def test_a_go_to_has_arrived_when_what_the_next_step_acts_on_is_in_reach() -> None:
+    from types import SimpleNamespace
+
+    from slhsp.agent.parts import ArrivalRule, arrival_rule
+    from slhsp.config import AgentConfig
+    from slhsp.envs.alfred.observed import shows_in_reach
+
+    observation = np.zeros((32, 14), dtype=np.uint8)
+    observation[1, 0], observation[1, 13] = CLASS_ID["Desk"] + 1, 1  # in reach
+    observation[2, 0] = CLASS_ID["AlarmClock"] + 1  # seen, out of reach
+    go, pick, put = (
+        "Go to the desk",
+        "Pick up the clock from the desk.",
+        "Put the clock on the desk.",
+    )
+    assert shows_in_reach(observation, go, pick) is False  # the clock, not the desk, is picked
+    observation[2, 13] = 1
+    assert shows_in_reach(observation, go, pick) is True
+    observation[2, 13] = 0
+    assert shows_in_reach(observation, go, put) is False  # hands empty: the clock is acted on
+    observation[0, 0] = CLASS_ID["AlarmClock"] + 1  # held: the desk it goes on
+    assert shows_in_reach(observation, go, put) is True
+    assert shows_in_reach(observation, pick, put) is None  # only a Go to arrives
+    assert shows_in_reach(observation, go, "") is None  # nothing planned after it
+    assert shows_in_reach(observation, go, "Grab the canteen") is None  # nothing it names
+    models = SimpleNamespace(config=SimpleNamespace(data=SimpleNamespace(env="alfred")))
+    assert arrival_rule(models, AgentConfig()) is None  # type: ignore[arg-type]
+    for arrival, only in (("in_reach", False), ("in_reach_only", True)):
+        rule = arrival_rule(models, AgentConfig(arrival=arrival))  # type: ignore[arg-type]
+        assert rule == ArrivalRule(shows_in_reach, only)
+    assert ALFRED.shows_in_reach is shows_in_reach and ALFRED_FEATURES.shows_in_reach is None

@@ -13,11 +13,13 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from slhsp.envs.alfred.objects import CLASSES, IS_MOVABLE, NUM_CLASSES, human_name
+from slhsp.envs.alfred.mentions import mention_spans
+from slhsp.envs.alfred.objects import CLASS_ID, CLASSES, IS_MOVABLE, NUM_CLASSES, human_name
 from slhsp.envs.grounding import Observed
 
-CLASS, RECEPTACLE, FAILED = 0, 12, 13
-"""Columns: class id + 1, receptacle class id + 1, last action failed (agent row)."""
+CLASS, RECEPTACLE, FAILED, IN_REACH = 0, 12, 13, 13
+"""Columns: class id + 1, receptacle class id + 1, last action failed (agent row), in reach
+(object rows)."""
 
 
 def read_observation(observation: np.ndarray) -> Observed:
@@ -47,3 +49,21 @@ def seen_arguments(observations: Tensor) -> Tensor:
     seen = torch.zeros(classes.shape[0], NUM_CLASSES + 1, dtype=torch.bool, device=classes.device)
     seen.scatter_(1, classes, True)
     return seen[:, 1:]
+
+
+def shows_in_reach(observation: np.ndarray, instruction: str, following: str) -> bool | None:
+    """Whether the [32, 14] observation shows in reach an object of the class ``following``
+    acts on: the first class it names that the agent does not hold ("Pick up the clock from
+    the desk": a clock; "Put the clock on the desk", the clock held: a desk; each meaning of an
+    ambiguous word). None where it cannot tell: ``instruction`` is no "Go to", or ``following``
+    names no class."""
+    if not instruction.strip().lower().startswith("go to"):
+        return None
+    rows = np.asarray(observation)
+    held = int(rows[0, CLASS]) - 1
+    in_reach = {int(row[CLASS]) - 1 for row in rows[1:] if row[CLASS] and row[IN_REACH]}
+    for *_, meanings in mention_spans(following):
+        classes = {CLASS_ID[name] for name in meanings if name in CLASS_ID}
+        if classes and held not in classes:
+            return bool(classes & in_reach)
+    return None

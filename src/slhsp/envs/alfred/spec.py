@@ -130,7 +130,7 @@ def _spec() -> EnvSpec:
     from slhsp.envs.alfred.env import ACTION_SPACE, OBSERVATION_SPEC
     from slhsp.envs.alfred.lexicon import LEXICON
     from slhsp.envs.alfred.mentions import named_class_ids
-    from slhsp.envs.alfred.observed import read_observation, seen_arguments
+    from slhsp.envs.alfred.observed import read_observation, seen_arguments, shows_in_reach
     from slhsp.envs.alfred.step_templates import step_templates
 
     settings: dict[str, Any] = {"skip_bad": True}
@@ -153,6 +153,7 @@ def _spec() -> EnvSpec:
         seen_arguments=seen_arguments,
         affordances=AFFORDANCES,
         named_arguments=named_class_ids,
+        shows_in_reach=shows_in_reach,
         step_templates=step_templates,
     )
 
@@ -173,6 +174,7 @@ def _features_spec() -> EnvSpec:
         check=_features_check,
         read_observation=None,  # ResNet features have no words
         seen_arguments=None,  # nor object classes
+        shows_in_reach=None,  # nor what is in reach
     )
 
 
