@@ -171,6 +171,40 @@ def test_interaction_distance_measures_the_expert_and_the_scene_navigators_poses
             assert 0 < stats["median"] <= stats["p90"] <= 2.0
 
 
+def test_go_to_arrivals_replays_the_expert_on_its_pose_with_the_object_in_reach(
+    tmp_path: Path,
+) -> None:
+    from slhsp.envs.alfred.actions import ACTIONS
+    from slhsp.envs.alfred.objects import CLASSES, human_name
+    from slhsp.envs.alfred.paths import list_trials
+    from slhsp.envs.alfred.renavigate import expert_step
+    from slhsp.envs.alfred.scene import SceneLibrary
+    from tests.envs.alfred.conftest import write_toy_root
+
+    root = write_toy_root(tmp_path / "alfred")
+    library = SceneLibrary(root)
+    rows = []
+    for ref in list_trials(root, "train"):
+        trial = library.trial(ref)
+        go_to = trial.subgoals[0]
+        steps = [expert_step(low) for low in trial.low_actions if low.subgoal == 0]
+        actions = [ACTIONS[a] + (f"({CLASSES[g]})" if g >= 0 else "") for a, g in steps]
+        text = f"Go to the {human_name(go_to.target)}"
+        record = {"text": text, "executor": "policy", "actions": actions}
+        rows.append({"section": "tasks", "episode_id": f"{ref.key}/0", "records": [record]})
+    records = tmp_path / "records.jsonl"
+    records.write_text("".join(json.dumps(row) + "\n" for row in [{"section": "offline"}, *rows]))
+    result = subprocess.run(
+        [sys.executable, str(REPO / "benchmarks" / "go_to_arrivals.py"), "--records",
+         str(records), "--alfred-root", str(root)],
+        check=True, capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    summary = json.loads(result.stdout)
+    assert summary["episodes"] == len(rows) > 0
+    assert summary["end_on_pose"] == summary["in_reach_at_the_end"] == 1.0
+    assert summary["median_actions_at_the_end"] == 0.0
+
+
 def _task_rows(path: Path, plans: dict[str, tuple[list[str], bool]]) -> Path:
     rows = [
         {"section": "tasks", "episode_id": episode, "instructions": plan, "success": success}
