@@ -125,19 +125,11 @@ TORCH_KERNELS = {"fast_dropout": False, "fused_optimizer": False}
 def _kernel_rates(name: str, job: StageJob, config, repeats: int) -> dict:  # type: ignore[no-untyped-def]
     """Bare units/s with torch's kernels and with the trainer's, alternating, medians; the ratio."""
     batches = trainer_batches(job.dataset, job.collate, job.optim.batch_size, 0, 0, job.lengths)
-    settings = {"torch": config.trainer.model_copy(update=TORCH_KERNELS), "trainer": config.trainer}
-    rates: dict[str, list[float]] = {kind: [] for kind in settings}
+    torch_kernels = config.trainer.model_copy(update=TORCH_KERNELS)
+    sides = {"torch": (job.loss_fn, torch_kernels), "trainer": (job.loss_fn, config.trainer)}
     _warm_up(job, config)
-    for _ in range(repeats):
-        for kind, trainer in settings.items():
-            rates[kind].append(bare_step_rate(job.model, job.loss_fn, batches, job.optim, trainer))
-    torch_rate, trainer_rate = (statistics.median(rates[k]) for k in settings)
-    print(
-        f"{name:>10}: torch kernels {torch_rate:9.1f} units/s, trainer's {trainer_rate:9.1f} "
-        f"units/s, x{trainer_rate / torch_rate:.3f} ({len(batches)} batches, "
-        f"{torch.get_num_threads()} threads)",
-        flush=True,
-    )
+    rates, (torch_rate, trainer_rate) = _alternate(job, batches, sides, repeats)
+    _report(name, ("torch kernels", "trainer's"), (torch_rate, trainer_rate), len(batches), "")
     return {"stage": name, "torch_units_per_s": torch_rate, "trainer_units_per_s": trainer_rate,
             "speedup": trainer_rate / torch_rate, "rates": rates}  # fmt: skip
 
@@ -147,26 +139,39 @@ def _compiled_rates(name: str, job: StageJob, config, repeats: int) -> dict:  # 
     ratio and the compiling pass's time."""
     batches = trainer_batches(job.dataset, job.collate, job.optim.batch_size, 0, 0, job.lengths)
     compiled = torch.compile(job.loss_fn, dynamic=True)
-    losses = {"eager": job.loss_fn, "compiled": compiled}
+    sides = {"eager": (job.loss_fn, config.trainer), "compiled": (compiled, config.trainer)}
     _warm_up(job, config)
     started = time.perf_counter()
     bare_step_rate(job.model, compiled, batches, job.optim, config.trainer)  # every shape
     compiling = time.perf_counter() - started
-    rates: dict[str, list[float]] = {kind: [] for kind in losses}
-    for _ in range(repeats):
-        for kind, loss in losses.items():
-            rates[kind].append(bare_step_rate(job.model, loss, batches, job.optim, config.trainer))
-    eager_rate, compiled_rate = (statistics.median(rates[k]) for k in losses)
-    print(
-        f"{name:>10}: eager {eager_rate:9.1f} units/s, torch.compile {compiled_rate:9.1f} "
-        f"units/s, x{compiled_rate / eager_rate:.3f} (compiling pass {compiling:.1f} s, "
-        f"{len(batches)} batches, {torch.get_num_threads()} threads)",
-        flush=True,
-    )
+    rates, (eager_rate, compiled_rate) = _alternate(job, batches, sides, repeats)
+    detail = f"compiling pass {compiling:.1f} s, "
+    _report(name, ("eager", "torch.compile"), (eager_rate, compiled_rate), len(batches), detail)
     return {
         "stage": name, "eager_units_per_s": eager_rate, "compiled_units_per_s": compiled_rate,
         "speedup": compiled_rate / eager_rate, "compiling_s": compiling, "rates": rates,
     }  # fmt: skip
+
+
+def _alternate(job: StageJob, batches: list, sides: dict, repeats: int) -> tuple[dict, list]:  # type: ignore[type-arg]
+    """Bare units/s of each side's (loss, trainer settings), the sides alternating ``repeats``
+    times; every rate per side, and each side's median."""
+    rates: dict[str, list[float]] = {kind: [] for kind in sides}
+    for _ in range(repeats):
+        for kind, (loss, trainer) in sides.items():
+            rates[kind].append(bare_step_rate(job.model, loss, batches, job.optim, trainer))
+    return rates, [statistics.median(rates[kind]) for kind in sides]
+
+
+def _report(name: str, labels: tuple[str, str], rates: tuple[float, float], batches: int,
+            detail: str) -> None:  # fmt: skip
+    """One line: both sides' units/s and the second's ratio to the first."""
+    (first, second), (a, b) = labels, rates
+    print(
+        f"{name:>10}: {first} {a:9.1f} units/s, {second} {b:9.1f} units/s, x{b / a:.3f} "
+        f"({detail}{batches} batches, {torch.get_num_threads()} threads)",
+        flush=True,
+    )
 
 
 def _warm_up(job: StageJob, config) -> None:  # type: ignore[no-untyped-def]
