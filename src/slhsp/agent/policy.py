@@ -34,7 +34,7 @@ END_OF_PLAN = "end_of_plan"
 MAX_SUBTASKS = "max_subtasks"
 SUBTASK_DONE = "subtask_done"
 MAX_SUBTASK_STEPS = "max_subtask_steps"
-IN_REACH = "in_reach"  # agent.arrive_in_reach: a Go to ended where the next step can act
+IN_REACH = "in_reach"  # agent.arrival: a Go to ended where the next step can act
 STOPPED = "stopped"
 STOP_ACTION = "stop_action"
 

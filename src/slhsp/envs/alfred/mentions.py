@@ -221,13 +221,19 @@ def mentioned_classes(text: str, present: Collection[str] | None = None) -> list
 
 
 @functools.lru_cache(maxsize=4096)
+def mentioned_class_ids(text: str) -> tuple[frozenset[int], ...]:
+    """The class ids each mention of ``text`` can mean, in the order of the mentions (read
+    once per text: the agent asks every step)."""
+    from slhsp.envs.alfred.objects import CLASS_ID
+
+    spans = mention_spans(text)
+    return tuple(frozenset(CLASS_ID[n] for n in names if n in CLASS_ID) for *_, names in spans)
+
+
 def named_class_ids(text: str) -> tuple[int, ...]:
     """The ids of every object class ``text`` can name (each meaning of an ambiguous word),
     for ``agent.arguments_named``."""
-    from slhsp.envs.alfred.objects import CLASS_ID
-
-    names = {name for *_, meanings in mention_spans(text) for name in meanings}
-    return tuple(sorted(CLASS_ID[name] for name in names if name in CLASS_ID))
+    return tuple(sorted(set().union(*mentioned_class_ids(text))))
 
 
 def mention_spans(text: str) -> list[tuple[int, int, str, frozenset[str]]]:

@@ -13,8 +13,8 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from slhsp.envs.alfred.mentions import mention_spans
-from slhsp.envs.alfred.objects import CLASS_ID, CLASSES, IS_MOVABLE, NUM_CLASSES, human_name
+from slhsp.envs.alfred.mentions import mentioned_class_ids
+from slhsp.envs.alfred.objects import CLASSES, IS_MOVABLE, NUM_CLASSES, human_name
 from slhsp.envs.grounding import Observed
 
 CLASS, RECEPTACLE, FAILED, IN_REACH = 0, 12, 13, 13
@@ -62,8 +62,7 @@ def shows_in_reach(observation: np.ndarray, instruction: str, following: str) ->
     rows = np.asarray(observation)
     held = int(rows[0, CLASS]) - 1
     in_reach = {int(row[CLASS]) - 1 for row in rows[1:] if row[CLASS] and row[IN_REACH]}
-    for *_, meanings in mention_spans(following):
-        classes = {CLASS_ID[name] for name in meanings if name in CLASS_ID}
+    for classes in mentioned_class_ids(following):
         if classes and held not in classes:
             return bool(classes & in_reach)
     return None
