@@ -444,6 +444,81 @@ def test_with_in_reach_only_the_separator_does_not_end_a_go_to_that_has_not_arri
     assert readings == []
 
 
+NEXT_PLACE = {"go to the box": "go to the shelf", "go to the shelf": "go to the table"}
+
+
+class PlacesPlanner:
+    """Plans one Go to and a pickup; writes the next place in stead of one it is told to avoid."""
+
+    stepwise, grounded, observation_reader = True, False, None
+
+    def __init__(self) -> None:
+        self.asked: list[tuple[list[str], str]] = []
+
+    def plan_ahead(self, goals: list[str], plans: list[list[str]]) -> list[list[str | None]]:
+        return [[*(p or ["go to the box"]), "pick up the box", None] for p in plans]
+
+    def next_instructions(
+        self, goals: list[str], plans: list[list[str]], groundings: object = None
+    ):
+        return [None] * len(goals)
+
+    def instead(
+        self, goal: str, plan: list[str], avoid: str, grounding: object = None
+    ) -> str | None:
+        self.asked.append((list(plan), avoid))
+        return NEXT_PLACE.get(avoid)
+
+
+def test_a_go_to_that_ended_out_of_reach_is_followed_by_another_place_up_to_the_limit(
+    synthetic_run: Path,
+) -> None:
+    agent = HierarchicalAgent.load(synthetic_run)
+    agent.threshold = 1.0  # the separator never ends a subtask
+    planner = agent.planner = PlacesPlanner()  # type: ignore[assignment]
+    agent.arrival = ArrivalRule(lambda o, text, following: False, ends=False, replaces=2)
+    episode = EPISODES[0]
+    observation = SyntheticEnv().reset(episode)
+    state = agent.start([episode.goal])
+    agent.act(state, [observation])
+    assert state.plans[0] == ["go to the box"]
+    for place in ("go to the shelf", "go to the table"):
+        agent.end_subtask(state, [0])  # the Go to ends: its next step's object out of reach
+        agent.act(state, [observation])
+        assert state.plans[0][-1] == place and state.following(0) == "pick up the box"
+        assert int(state.subtask_steps[0]) == 1
+    assert planner.asked == [([], "go to the box"), ([], "go to the shelf")]  # as if unplanned
+    agent.end_subtask(state, [0])  # out of reach again, but two places were tried: go on
+    agent.act(state, [observation])
+    assert state.plans[0] == [
+        "go to the box",
+        "go to the shelf",
+        "go to the table",
+        "pick up the box",
+    ]
+    assert len(planner.asked) == 2 and state.unreached[0] == []
+    assert AgentConfig().replan_unreached == 0
+
+
+@pytest.mark.parametrize(("in_reach", "hidden"), [(True, False), (False, True)])
+def test_a_go_to_that_ended_in_reach_or_by_a_closed_container_keeps_its_plan(
+    synthetic_run: Path, in_reach: bool, hidden: bool
+) -> None:
+    agent = HierarchicalAgent.load(synthetic_run)
+    agent.threshold = 1.0
+    planner = agent.planner = PlacesPlanner()  # type: ignore[assignment]
+    agent.arrival = ArrivalRule(
+        lambda o, text, following: in_reach, ends=False, replaces=2, hides=lambda o: hidden
+    )
+    episode = EPISODES[0]
+    observation = SyntheticEnv().reset(episode)
+    state = agent.start([episode.goal])
+    agent.act(state, [observation])
+    agent.end_subtask(state, [0])
+    agent.act(state, [observation])
+    assert state.plans[0] == ["go to the box", "pick up the box"] and planner.asked == []
+
+
 def test_without_its_describer_the_agent_follows_the_plan_oracle_as_its_describer_would(
     synthetic_run: Path, agent: HierarchicalAgent
 ) -> None:

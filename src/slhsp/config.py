@@ -332,6 +332,14 @@ class AgentConfig(_Section):
     arrival: Literal["separator", "in_reach", "in_reach_only"] = Field(
         "separator", description="what ends a Go to the policy walks"
     )
+    # not in the paper: a "Go to" (walked or navigated) that ends with the observation showing
+    # out of reach what the next planned instruction acts on (EnvSpec.shows_in_reach reads
+    # False) is followed by another place: the describer writes that step again, never a Go to
+    # that ended out of reach there, at most this many times in a row (0: off). The paper's
+    # describer writes its plan before the first step and never learns that a place was wrong
+    replan_unreached: int = Field(
+        0, ge=0, le=5, description="other places tried after a Go to that ends out of reach"
+    )
     # not in the paper: with a navigator (+nav), a "Go to" whose object the navigator finds
     # nowhere in the scene (navigator_refused "absent") is not handed to the policy; the
     # describer writes another instruction in its place (never that text), at most

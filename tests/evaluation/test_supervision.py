@@ -365,3 +365,22 @@ def test_every_step_is_named_in_its_record_and_failed_ones_are_marked(
     assert sum(a.endswith("!") for a in steps) == outcome.failures
     assert steps[first] == f"{ACTION_SPACE.actions[episode.actions[first]]}(Toilet)!"
     assert {a.rstrip("!").split("(")[0] for a in steps} <= set(ACTION_SPACE.actions)
+
+
+class UnreachedPolicy(NoPolicy):
+    """NoPolicy that marks its second instruction as one written after a Go to that ended out
+    of reach (as ``agent.replan_unreached`` does)."""
+
+    def _next_instruction(self, state: Any, i: int) -> None:
+        state.unreached[i] = ["Go to the shelf"] if len(state.plans[i]) == 1 else []
+        super()._next_instruction(state, i)
+
+
+def test_a_go_to_written_after_one_that_ended_out_of_reach_is_counted(
+    toy: tuple[Path, Episode, SceneLibrary],
+) -> None:
+    _, episode, library = toy
+    policy = UnreachedPolicy(ACTION_SPACE)
+    [outcome] = run_tasks(policy, AlfredEnv.many(1, library), [episode], navigate=True, oracles=ALL)
+    assert [r["after_unreached"] for r in outcome.records[:3]] == [0, 1, 0]
+    assert failure_summary([outcome])["replaced_unreached"] == 1

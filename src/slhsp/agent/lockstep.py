@@ -44,7 +44,7 @@ from slhsp.agent.policy import (
     Predictions,
     Prefix,
 )
-from slhsp.agent.replanning import replan_instead
+from slhsp.agent.replanning import replace_unreached, replan_instead
 from slhsp.config import AgentConfig
 from slhsp.data.episode import NO_ARGUMENT, Episode
 from slhsp.envs.base import ActionSpace, ObservationSpec
@@ -59,8 +59,10 @@ def grounding_memories(planner: Planner, count: int) -> list[GroundingMemory] | 
 
 
 def observe_all(state: AgentState, observations: Sequence[np.ndarray | None] | np.ndarray) -> None:
-    """Read the running episodes' current observations into their grounding memories (each
-    once; ``act`` does it, and a caller that plans before acting calls it first)."""
+    """Keep the current observations for the rules that read them when planning, and read
+    the running episodes' ones into their grounding memories (each once; ``act`` does it,
+    and a caller that plans before acting calls it first)."""
+    state.latest = observations
     if state.grounding is None:
         return
     for i in state.running:
@@ -120,7 +122,7 @@ def end_arrivals(
     returns the episodes whose Go to the separator may not end at this step (``in_reach_only``:
     those the rule reads as not arrived yet)."""
     rule = agent.arrival
-    if rule is None:
+    if rule is None or not rule.ends:
         return set()
     readings = rule.readings(state, observations, forced_actions)
     for i, arrived in readings.items():
@@ -222,6 +224,7 @@ class LockstepAgent:
         An episode whose plan is over (or too long) is marked done here.
         """
         if self.planner is not None:
+            self._condition(state, replace_unreached(self, state))
             fresh = assign_instructions(state, self.planner, self.config.max_subtasks)
             if fresh:
                 self._condition(state, fresh)

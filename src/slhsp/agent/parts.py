@@ -288,11 +288,17 @@ step can act, None where it cannot tell (:attr:`slhsp.envs.spec.EnvSpec.shows_in
 @dataclass(frozen=True)
 class ArrivalRule:
     """``agent.arrival``: a Go to the policy walks ends once the rule reads that what the next
-    instruction acts on is in reach; with ``only``, the separator does not end one the rule can
-    read (it walks until then, or to ``agent.max_subtask_steps``)."""
+    instruction acts on is in reach (when ``ends``); with ``only``, the separator does not end
+    one the rule can read (it walks until then, or to ``agent.max_subtask_steps``).
+    ``agent.replan_unreached``: after a Go to that ended with it out of reach, and no closed
+    container in reach that may hold it (``hides``), up to ``replaces`` other places are tried
+    in a row."""
 
     reads: InReach
     only: bool = False
+    ends: bool = True
+    replaces: int = 0
+    hides: Callable[[np.ndarray], bool] | None = None
 
     def readings(
         self,
@@ -317,12 +323,19 @@ class ArrivalRule:
 
 
 def arrival_rule(models: RunModels, config: AgentConfig) -> ArrivalRule | None:
-    """The rule ``agent.arrival`` asks for, as the run's environment reads it (None: the
-    separator alone, or nothing to read)."""
+    """The rule ``agent.arrival`` and ``agent.replan_unreached`` ask for, as the run's
+    environment reads it (None: the separator alone and no replanning, or nothing to read)."""
     spec = environment_spec(models.config.data.env)
-    if config.arrival == "separator" or spec is None or spec.shows_in_reach is None:
+    ends = config.arrival != "separator"
+    if not (ends or config.replan_unreached) or spec is None or spec.shows_in_reach is None:
         return None
-    return ArrivalRule(spec.shows_in_reach, config.arrival == "in_reach_only")
+    return ArrivalRule(
+        spec.shows_in_reach,
+        config.arrival == "in_reach_only",
+        ends,
+        config.replan_unreached,
+        spec.hides_in_reach,
+    )
 
 
 def observation_tensor(

@@ -107,6 +107,9 @@ class AgentState:
     # a grounded planner's memory of each episode (None: the planner reads no grounding)
     grounding: list[GroundingMemory] | None = None
     planned: list[list[str | None]] = field(default_factory=list)
+    latest: Any = None  # the observations last read (``observe``), for rules read at planning
+    # agent.replan_unreached: per episode, the Go tos that ended out of reach in this place
+    unreached: list[list[str]] = field(default_factory=list)
     controller: Any = None  # the low-level policy's per-row state
     terminator: Any = None  # the subtask terminator's per-row state
 
@@ -164,6 +167,7 @@ class AgentState:
             rows=list(range(count)),
             needs_instruction=np.ones(count, dtype=bool),
             unconditioned=np.zeros(count, dtype=bool),
+            unreached=[[] for _ in range(count)],
             **extra,
         )
         if instructions is not None:

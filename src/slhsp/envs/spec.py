@@ -106,6 +106,9 @@ class EnvSpec:
     what the next instruction acts on, where ``instruction`` is a navigation one and the next
     names an object (else None), for ``agent.arrival`` (None: it cannot tell, and only the
     separator ends a Go to)."""
+    hides_in_reach: Callable[[np.ndarray], bool] | None = None
+    """Whether the observation shows in reach a closed container, which may hold unseen what
+    the next instruction acts on: ``agent.replan_unreached`` keeps such a place (None: never)."""
 
     def __post_init__(self) -> None:
         if not self.splits or self.splits[0] != "train":

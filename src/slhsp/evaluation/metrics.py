@@ -108,17 +108,20 @@ def failure_summary(outcomes: Sequence[TaskOutcome]) -> dict[str, dict]:
     navigation instructions the navigator refused, per reason (the policy executed them), and
     how many of those the describer replaced instead (``replanned``, ``agent.replan_absent``;
     with ``agent.replan_steps`` interactions too), and how many planned steps it rewrote before
-    the Go to that led to them (``replanned_next``)."""
+    the Go to that led to them (``replanned_next``), and how many Go tos it wrote after one
+    that ended out of reach of the next step (``replaced_unreached``,
+    ``agent.replan_unreached``)."""
     verdicts: dict[str, int] = defaultdict(int)
     first: dict[str, int] = defaultdict(int)
     pose_free: dict[str, int] = defaultdict(int)
     by_type: dict[str, dict[str, int]] = defaultdict(lambda: defaultdict(int))
     refused: dict[str, int] = defaultdict(int)
-    replanned = replanned_next = 0
+    replanned = replanned_next = unreached = 0
     for outcome in outcomes:
         verdicts[outcome.verdict or "unknown"] += 1
         for record in outcome.records:
             replanned_next += len(record.get("next_refused", ()))
+            unreached += int(record.get("after_unreached", 0) > 0)
             if record.get("end") == REPLANNED:
                 replanned += 1
             elif record.get("navigator_refused"):
@@ -139,6 +142,7 @@ def failure_summary(outcomes: Sequence[TaskOutcome]) -> dict[str, dict]:
         "navigator_refused": dict(sorted(refused.items())),
         "replanned": replanned,
         "replanned_next": replanned_next,
+        "replaced_unreached": unreached,
     }
 
 

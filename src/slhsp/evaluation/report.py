@@ -178,6 +178,11 @@ def _task_lines(section: Mapping[str, Any], nav: bool) -> list[str]:
                 "planned steps of an object the scene lacks, rewritten before their Go to "
                 f"(agent.replan_steps): {failures['replanned_next']}"
             )
+    if failures.get("replaced_unreached"):
+        lines.append(
+            "Go tos written after one that ended out of reach of the next step "
+            f"(agent.replan_unreached): {failures['replaced_unreached']}"
+        )
     lines += [_timing(section), ""]
     return lines
 

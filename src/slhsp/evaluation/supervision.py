@@ -115,6 +115,8 @@ class InstructionRecord:
     failed_actions: int = 0  # actions under it that failed (the environment's count)
     navigator_refused: str = ""  # +nav: why the navigator gave no path (absent, unreachable)
     next_refused: list[str] = field(default_factory=list)  # +nav: planned next steps replaced
+    # agent.replan_unreached: the Go tos before it that ended out of reach in its place
+    after_unreached: int = 0
     actions: list[str] = field(default_factory=list)  # "Name" or "Name(Class)", "!" if failed
 
     @property
@@ -329,6 +331,8 @@ class Supervisor:
         if not replanned:
             track.refused = []
         record = InstructionRecord(text, subgoals_before=env.subgoals_completed())
+        unreached = getattr(self.state, "unreached", None)
+        record.after_unreached = len(unreached[i]) if unreached else 0
         track.records.append(record)
         track.closed, track.failures = False, env.failures
         navigation = env.is_navigation(text)

@@ -113,7 +113,7 @@ def test_a_go_to_has_arrived_when_what_the_next_step_acts_on_is_in_reach() -> No
 
     from slhsp.agent.parts import ArrivalRule, arrival_rule
     from slhsp.config import AgentConfig
-    from slhsp.envs.alfred.observed import shows_in_reach
+    from slhsp.envs.alfred.observed import hides_in_reach, shows_in_reach
 
     observation = np.zeros((32, 14), dtype=np.uint8)
     observation[1, 0], observation[1, 13] = CLASS_ID["Desk"] + 1, 1  # in reach
@@ -133,9 +133,18 @@ def test_a_go_to_has_arrived_when_what_the_next_step_acts_on_is_in_reach() -> No
     assert shows_in_reach(observation, pick, put) is None  # only a Go to arrives
     assert shows_in_reach(observation, go, "") is None  # nothing planned after it
     assert shows_in_reach(observation, go, "Grab the canteen") is None  # nothing it names
+    assert not hides_in_reach(observation)
+    observation[3, 0] = CLASS_ID["Fridge"] + 1  # a closed fridge, out of reach
+    assert not hides_in_reach(observation)
+    observation[3, 13] = 1  # in reach: the clock may be inside, unseen
+    assert hides_in_reach(observation)
+    observation[3, 4] = 1  # open: what is inside is seen
+    assert not hides_in_reach(observation)
     models = SimpleNamespace(config=SimpleNamespace(data=SimpleNamespace(env="alfred")))
     assert arrival_rule(models, AgentConfig()) is None  # type: ignore[arg-type]
     for arrival, only in (("in_reach", False), ("in_reach_only", True)):
         rule = arrival_rule(models, AgentConfig(arrival=arrival))  # type: ignore[arg-type]
-        assert rule == ArrivalRule(shows_in_reach, only)
+        assert rule == ArrivalRule(shows_in_reach, only, hides=hides_in_reach)
+    rule = arrival_rule(models, AgentConfig(replan_unreached=2))  # type: ignore[arg-type]
+    assert rule == ArrivalRule(shows_in_reach, False, False, 2, hides_in_reach)
     assert ALFRED.shows_in_reach is shows_in_reach and ALFRED_FEATURES.shows_in_reach is None

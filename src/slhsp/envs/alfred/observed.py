@@ -14,12 +14,12 @@ import torch
 from torch import Tensor
 
 from slhsp.envs.alfred.mentions import mentioned_class_ids
-from slhsp.envs.alfred.objects import CLASSES, IS_MOVABLE, NUM_CLASSES, human_name
+from slhsp.envs.alfred.objects import CLASSES, IS_MOVABLE, IS_OPENABLE, NUM_CLASSES, human_name
 from slhsp.envs.grounding import Observed
 
-CLASS, RECEPTACLE, FAILED, IN_REACH = 0, 12, 13, 13
-"""Columns: class id + 1, receptacle class id + 1, last action failed (agent row), in reach
-(object rows)."""
+CLASS, OPEN, RECEPTACLE, FAILED, IN_REACH = 0, 4, 12, 13, 13
+"""Columns: class id + 1, open flag, receptacle class id + 1, last action failed (agent row),
+in reach (object rows)."""
 
 
 def read_observation(observation: np.ndarray) -> Observed:
@@ -66,3 +66,13 @@ def shows_in_reach(observation: np.ndarray, instruction: str, following: str) ->
         if classes and held not in classes:
             return bool(classes & in_reach)
     return None
+
+
+def hides_in_reach(observation: np.ndarray) -> bool:
+    """Whether the [32, 14] observation shows in reach a closed container (a fridge, a drawer,
+    ...), which may hold unseen what the next step acts on."""
+    rows = np.asarray(observation)[1:]
+    return any(
+        row[CLASS] and row[IN_REACH] and IS_OPENABLE[int(row[CLASS]) - 1] and not row[OPEN]
+        for row in rows
+    )

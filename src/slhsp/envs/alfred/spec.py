@@ -130,7 +130,12 @@ def _spec() -> EnvSpec:
     from slhsp.envs.alfred.env import ACTION_SPACE, OBSERVATION_SPEC
     from slhsp.envs.alfred.lexicon import LEXICON
     from slhsp.envs.alfred.mentions import named_class_ids
-    from slhsp.envs.alfred.observed import read_observation, seen_arguments, shows_in_reach
+    from slhsp.envs.alfred.observed import (
+        hides_in_reach,
+        read_observation,
+        seen_arguments,
+        shows_in_reach,
+    )
     from slhsp.envs.alfred.step_templates import step_templates
 
     settings: dict[str, Any] = {"skip_bad": True}
@@ -154,6 +159,7 @@ def _spec() -> EnvSpec:
         affordances=AFFORDANCES,
         named_arguments=named_class_ids,
         shows_in_reach=shows_in_reach,
+        hides_in_reach=hides_in_reach,
         step_templates=step_templates,
     )
 
