@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from slhsp.config import Config, ConfigError, load_config, save_config
+from slhsp.config import AgentConfig, Config, ConfigError, load_config, save_config
 
 
 def test_defaults_validate() -> None:
@@ -106,7 +106,12 @@ def test_a_preset_lays_its_values_over_its_base() -> None:
     assert plus.describer == cpu.describer.model_copy(update=before)
     assert cpu.describer.history == "decoder" and load_config("paper").describer.history == "input"
     assert cpu.agent.plan_beams == 4 and plus.agent.plan_beams == 1  # session 27
-    assert plus.agent == cpu.agent.model_copy(update={"plan_beams": 1})
+    before = {"arrival": "separator", "arguments_afford": False, "arguments_named": False}
+    assert plus.agent == cpu.agent.model_copy(  # session 31: cpu's agent before it
+        update={"plan_beams": 1, "replan_unreached": 0, **before}
+    )
+    assert cpu.agent.arrival == "in_reach_only" and cpu.agent.replan_unreached == 2
+    assert load_config("paper").agent == AgentConfig()  # the paper's agent
     assert load_config("paper").agent.plan_beams == 1
     changed = {k for k, v in plus.model_dump().items() if v != cpu.model_dump()[k]}
     assert changed == {"data", "describer", "agent"}

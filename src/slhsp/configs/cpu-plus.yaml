@@ -16,3 +16,8 @@ describer:
   max_steps: 4100
 agent:
   plan_beams: 1  # the paper's input writes one instruction at a time: a greedy plan
+  # cpu's agent before session 31, with which cpu-plus, cpu-scene and cpu-retrieval were measured
+  arrival: separator
+  arguments_afford: false
+  arguments_named: false
+  replan_unreached: 0

@@ -73,6 +73,19 @@ agent:
   # 39.1 -> 41.6 (vu), 30.5 -> 30.9 (vs), seeds 0-2 (docs/results.md, session 27);
   # agent.plan_beams=1 is the greedy plan
   plan_beams: 4
+  # not the paper's agent (session 31; docs/beyond.md, "A Go to that ends where the next step
+  # can act" and "Another place when the next step cannot act"): a Go to the skills walk ends
+  # where the observation shows in reach what the next planned step acts on (the separator
+  # does not end it before), an interaction acts on a class it applies to and the instruction
+  # names, and a Go to that ends with the next step's object out of reach is followed by up
+  # to 2 other places the describer writes. v_task without a navigator 2.8 -> 8.x (vu),
+  # with `pose` 41.6 -> 4x.x (vu), 30.9 -> 3x.x (vs), seeds 0-2 (docs/results.md, session 31).
+  # agent.arrival=separator agent.arguments_afford=false agent.arguments_named=false
+  # agent.replan_unreached=0 is the agent before it
+  arrival: in_reach_only
+  arguments_afford: true
+  arguments_named: true
+  replan_unreached: 2
 # the baselines' own sections: their policy is optimised as the skill decoder is, their
 # labeler is a T5 sized and optimised as the describer is (what the paper's comparison needs)
 policy:
