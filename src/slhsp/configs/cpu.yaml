@@ -78,8 +78,9 @@ agent:
   # where the observation shows in reach what the next planned step acts on (the separator
   # does not end it before), an interaction acts on a class it applies to and the instruction
   # names, and a Go to that ends with the next step's object out of reach is followed by up
-  # to 2 other places the describer writes. v_task without a navigator 2.8 -> 8.x (vu),
-  # with `pose` 41.6 -> 4x.x (vu), 30.9 -> 3x.x (vs), seeds 0-2 (docs/results.md, session 31).
+  # to 2 other places the describer writes. v_task without a navigator 2.8 -> 8.7 (vu),
+  # 3.3 -> 6.6 (vs), with `pose` 41.6 -> 43.5 (vu), 30.9 -> 34.3 (vs), seeds 0-2
+  # (docs/results.md, sessions 30 and 31).
   # agent.arrival=separator agent.arguments_afford=false agent.arguments_named=false
   # agent.replan_unreached=0 is the agent before it
   arrival: in_reach_only

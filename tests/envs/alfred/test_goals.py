@@ -160,11 +160,20 @@ def test_cool_completes_on_the_pickup_and_slices_stand_for_each_other(
     execute(state, SLICE, C["Potato"])
     assert armed(state, sliced).holds(state, SLICE)
     execute(state, PUT, C["CounterTop"])
+    # the pieces lie where they were cut: none is put there yet, as none was carried
+    piece_id = f"{whole}|PotatoSliced_1"
+    counter = state.ids[int(state.parent[state.pieces[potato][0]])]
+    put_piece = Subgoal(
+        5, "PutObject", ("potato",), "PotatoSliced", piece_id, "CounterTop", counter
+    )
+    assert not armed(state, put_piece).holds(state, PUT)
     # the plan picks piece 1; the agent may take any piece of the same potato
-    pick_piece = Subgoal(4, "PickupObject", ("potato",), "PotatoSliced", f"{whole}|PotatoSliced_1")
+    pick_piece = Subgoal(4, "PickupObject", ("potato",), "PotatoSliced", piece_id)
     execute(state, PICKUP, C["PotatoSliced"])
-    assert state.held >= 0 and state.ids[state.held] != f"{whole}|PotatoSliced_1"
+    assert state.held >= 0 and state.ids[state.held] != piece_id
     assert armed(state, pick_piece).holds(state, PICKUP)
+    execute(state, PUT, C["CounterTop"])  # a piece it carried: put
+    assert armed(state, put_piece).holds(state, PUT)
 
 
 def test_progress_advances_one_subgoal_at_a_time_in_plan_order(toy_library: SceneLibrary) -> None:

@@ -27,7 +27,9 @@ pose a navigator did not reach (the ``scene`` navigator goes to its own pose), s
 every failure would read "GotoLocation"; the pose-free index says which interaction failed.
 
 Slices are the exception ALFRED makes too: any piece of the same whole stands for a piece (one
-apple slice for another), so the pieces of one object are one instance here.
+apple slice for another), so the pieces of one object are one instance here; for a PutObject,
+any piece the agent has carried (picked up at least once), as the plan's piece is one its
+expert carried. (Any piece at all would count the pieces cut on a table as already put there.)
 """
 
 from __future__ import annotations
@@ -74,14 +76,19 @@ VALID_ACTIONS: dict[str, frozenset[int]] = {
 _MARK = {"HeatObject": HOT, "CoolObject": COLD, "CleanObject": CLEAN}
 
 
+def is_piece(object_id: str | None) -> bool:
+    """Whether ``object_id`` names a piece of a sliced object ("...|AppleSliced_1")."""
+    parts = (object_id or "").split("|")
+    return len(parts) > 4 and parts[4].rsplit("_", 1)[0] in SLICED_PARENT
+
+
 def instances(state: State, object_id: str | None) -> np.ndarray:
     """Object slots that count as the plan's ``object_id``: itself, or for a piece every piece
     of the same whole (empty when the id is unknown)."""
     if not object_id:
         return np.zeros(0, dtype=np.int64)
     parts = object_id.split("|")
-    piece = parts[4].rsplit("_", 1)[0] if len(parts) > 4 else ""
-    if piece in SLICED_PARENT:
+    if is_piece(object_id):
         whole = state.index_of.get("|".join(parts[:4]), -1)
         if whole in state.pieces:
             return np.asarray(state.pieces[whole], dtype=np.int64)
@@ -118,6 +125,7 @@ class ArmedSubgoal:
     targets: np.ndarray  # slots that count as the plan's object
     receptacles: np.ndarray  # slots that count as the plan's receptacle (PutObject)
     near: dict[tuple[int, int], int]  # GotoLocation: poses near the target pose
+    pieces: bool = False  # the targets are the pieces of one sliced whole
 
     @classmethod
     def of(cls, state: State, subgoal: Subgoal, plan: Sequence[Subgoal]) -> ArmedSubgoal:
@@ -129,7 +137,7 @@ class ArmedSubgoal:
                 target_id = later.target_id  # ALFRED: the object of the PutObject that follows
         near = _near_poses(state, subgoal.location) if subgoal.location is not None else {}
         return cls(subgoal, instances(state, target_id), instances(state, subgoal.receptacle_id),
-                   near)  # fmt: skip
+                   near, is_piece(target_id))  # fmt: skip
 
     def holds(self, state: State, last_action: int) -> bool:
         """Whether ALFRED counts the subgoal done after ``last_action`` led to ``state``."""
@@ -147,7 +155,10 @@ class ArmedSubgoal:
         if kind == "PickupObject":
             return state.held >= 0 and bool(np.any(targets == state.held))
         if kind == "PutObject":
-            return bool(np.any(np.isin(state.parent[targets], self.receptacles)))
+            placed = targets[np.isin(state.parent[targets], self.receptacles)]
+            # of the pieces, one the agent carried (the plan's piece is the one its expert
+            # carried): the pieces cut on a table lie there before anything is put
+            return bool(np.any(state.moved[placed])) if self.pieces else placed.size > 0
         if kind == "SliceObject":
             return any(not state.active[t] and int(t) in state.pieces for t in targets)
         if kind == "ToggleObject":
