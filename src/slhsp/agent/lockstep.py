@@ -83,13 +83,10 @@ def put_instruction(state: AgentState, episode: int, text: str) -> None:
     """Make ``text`` the episode's current instruction: in place of the current one if no step
     was taken under it, else as a new subtask after it (the cut one gets its verdict)."""
     if state.instructions[episode] is not None and state.subtask_steps[episode] == 0:
-        state.plans[episode][-1] = text
+        state.plans[episode].pop()  # never acted on: replaced
     else:
         close_cut_subtask(state, episode)
-        state.plans[episode].append(text)
-    state.instructions[episode] = text
-    state.needs_instruction[episode] = False
-    state.subtask_steps[episode] = 0
+    state.begin(episode, text)
 
 
 def condition_pending(controller: Controller, state: AgentState, observations: Tensor) -> None:

@@ -180,10 +180,7 @@ def assign_instructions(state: AgentState, planner: Planner, max_subtasks: int) 
         elif len(state.plans[i]) >= max_subtasks:
             state.finish(i, MAX_SUBTASKS)
         else:
-            state.plans[i].append(text)
-            state.instructions[i] = text
-            state.needs_instruction[i] = False
-            state.subtask_steps[i] = 0
+            state.begin(i, text)
             fresh.append(i)
     return fresh
 

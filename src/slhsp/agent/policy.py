@@ -124,6 +124,13 @@ class AgentState:
         self.reasons[i] = reason
         self.needs_instruction[i] = False
 
+    def begin(self, i: int, text: str) -> None:
+        """Start ``text`` as episode i's next instruction (a new subtask, no step taken yet)."""
+        self.plans[i].append(text)
+        self.instructions[i] = text
+        self.needs_instruction[i] = False
+        self.subtask_steps[i] = 0
+
     def following(self, i: int) -> str | None:
         """The instruction planned after episode i's current one (None: none planned yet)."""
         ahead = self.planned[i] if i < len(self.planned) else []

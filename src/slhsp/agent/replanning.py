@@ -103,9 +103,7 @@ def replace_unreached(agent: LockstepAgent, state: AgentState) -> list[int]:
         ):
             tried.clear()
             continue
-        plan.append(text)
-        state.instructions[i], state.needs_instruction[i] = text, False
-        state.subtask_steps[i] = 0
+        state.begin(i, text)
         written = agent.planner.plan_ahead([state.goals[i]], [[*before, text]])
         rest = written[0][len(before) + 1 :] if written is not None else []
         state.planned[i] = [*plan, *rest]
