@@ -519,6 +519,56 @@ def test_a_go_to_that_ended_in_reach_or_by_a_closed_container_keeps_its_plan(
     assert state.plans[0] == ["go to the box", "pick up the box"] and planner.asked == []
 
 
+class RankedPlacesPlanner(PlacesPlanner):
+    """Also ranks its candidates: the describer's best first."""
+
+    def candidates(self, goal: str, plan: list[str], count: int, grounding: object = None):
+        return ["go to the box", "go to the shelf", "go to the table"][:count]
+
+
+def test_with_places_seen_the_next_place_is_where_the_next_object_was_seen(
+    synthetic_run: Path,
+) -> None:
+    from slhsp.envs.grounding import PlaceMemory
+
+    agent = HierarchicalAgent.load(synthetic_run)
+    agent.threshold = 1.0
+    planner = agent.planner = RankedPlacesPlanner()  # type: ignore[assignment]
+    seen_where: list[tuple[dict, str, str]] = []
+
+    def seen_at(places: dict, observation: np.ndarray, text: str, following: str) -> bool:
+        seen_where.append((dict(places), text, following))
+        return text == "go to the table"  # where the box was seen
+
+    agent.arrival = ArrivalRule(
+        lambda o, text, following: False, ends=False, replaces=2,
+        sightings=lambda o: [(1, 2)], seen_at=seen_at,
+    )  # fmt: skip
+    episode = EPISODES[0]
+    observation = SyntheticEnv().reset(episode)
+    state = agent.start([episode.goal])
+    assert isinstance(state.places, PlaceMemory)
+    agent.act(state, [observation])
+    assert state.places.places[0] == {1: {2}}  # noted from every observation
+    agent.end_subtask(state, [0])
+    agent.act(state, [observation])
+    # the box's Go to was tried: the shelf is not where the box was seen, the table is
+    assert state.plans[0][-1] == "go to the table" and planner.asked == []
+    assert [text for _, text, _ in seen_where] == ["go to the shelf", "go to the table"]
+    assert seen_where[0][2] == "pick up the box"
+    assert AgentConfig().unreached_places == "describer"
+    # seen nowhere: the describer's own choice, as without the memory
+    agent.arrival = ArrivalRule(
+        lambda o, text, following: False, ends=False, replaces=2,
+        sightings=lambda o: [], seen_at=lambda p, o, text, following: False,
+    )  # fmt: skip
+    state = agent.start([episode.goal])
+    agent.act(state, [observation])
+    agent.end_subtask(state, [0])
+    agent.act(state, [observation])
+    assert state.plans[0][-1] == "go to the shelf" and planner.asked == [([], "go to the box")]
+
+
 def test_without_its_describer_the_agent_follows_the_plan_oracle_as_its_describer_would(
     synthetic_run: Path, agent: HierarchicalAgent
 ) -> None:

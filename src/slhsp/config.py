@@ -340,6 +340,14 @@ class AgentConfig(_Section):
     replan_unreached: int = Field(
         0, ge=0, le=5, description="other places tried after a Go to that ends out of reach"
     )
+    # not in the paper: where agent.replan_unreached writes another place, "describer" takes
+    # the describer's best other text; "seen" takes, of its best candidates, the first Go to
+    # of a place where the agent has seen what the next instruction acts on (an object at
+    # itself, or in or on a receptacle: EnvSpec.sightings and EnvSpec.seen_at), the describer's
+    # best where none is
+    unreached_places: Literal["describer", "seen"] = Field(
+        "describer", description="which other place agent.replan_unreached writes"
+    )
     # not in the paper: with a navigator (+nav), a "Go to" whose object the navigator finds
     # nowhere in the scene (navigator_refused "absent") is not handed to the policy; the
     # describer writes another instruction in its place (never that text), at most

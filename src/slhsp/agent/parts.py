@@ -17,7 +17,7 @@ compacts when episodes finish.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from typing import Protocol
 
@@ -292,13 +292,16 @@ class ArrivalRule:
     one the rule can read (it walks until then, or to ``agent.max_subtask_steps``).
     ``agent.replan_unreached``: after a Go to that ended with it out of reach, and no closed
     container in reach that may hold it (``hides``), up to ``replaces`` other places are tried
-    in a row."""
+    in a row: with ``sightings`` and ``seen_at``, first a place where the agent has seen what
+    the next instruction acts on."""
 
     reads: InReach
     only: bool = False
     ends: bool = True
     replaces: int = 0
     hides: Callable[[np.ndarray], bool] | None = None
+    sightings: Callable[[np.ndarray], Sequence[tuple[int, int]]] | None = None
+    seen_at: Callable[[Mapping[int, set[int]], np.ndarray, str, str], bool | None] | None = None
 
     def readings(
         self,
@@ -335,6 +338,7 @@ def arrival_rule(models: RunModels, config: AgentConfig) -> ArrivalRule | None:
         ends,
         config.replan_unreached,
         spec.hides_in_reach,
+        *((spec.sightings, spec.seen_at) if config.unreached_places == "seen" else ()),
     )
 
 

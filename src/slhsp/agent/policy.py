@@ -27,7 +27,7 @@ import numpy as np
 from slhsp.data.episode import Episode
 from slhsp.data.matching import Predictions
 from slhsp.envs.base import ActionSpace
-from slhsp.envs.grounding import GroundingMemory
+from slhsp.envs.grounding import GroundingMemory, PlaceMemory
 
 RUNNING = ""
 END_OF_PLAN = "end_of_plan"
@@ -110,6 +110,8 @@ class AgentState:
     latest: Any = None  # the observations last read (``observe``), for rules read at planning
     # agent.replan_unreached: per episode, the Go tos that ended out of reach in this place
     unreached: list[list[str]] = field(default_factory=list)
+    # agent.unreached_places=seen: per episode, the places each object class was seen at
+    places: PlaceMemory | None = None
     controller: Any = None  # the low-level policy's per-row state
     terminator: Any = None  # the subtask terminator's per-row state
 

@@ -134,7 +134,9 @@ def _spec() -> EnvSpec:
         hides_in_reach,
         read_observation,
         seen_arguments,
+        seen_at,
         shows_in_reach,
+        sightings,
     )
     from slhsp.envs.alfred.step_templates import step_templates
 
@@ -160,6 +162,8 @@ def _spec() -> EnvSpec:
         named_arguments=named_class_ids,
         shows_in_reach=shows_in_reach,
         hides_in_reach=hides_in_reach,
+        sightings=sightings,
+        seen_at=seen_at,
         step_templates=step_templates,
     )
 
@@ -181,6 +185,9 @@ def _features_spec() -> EnvSpec:
         read_observation=None,  # ResNet features have no words
         seen_arguments=None,  # nor object classes
         shows_in_reach=None,  # nor what is in reach
+        hides_in_reach=None,
+        sightings=None,  # nor where objects are
+        seen_at=None,
     )
 
 
