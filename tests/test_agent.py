@@ -569,6 +569,35 @@ def test_with_places_seen_the_next_place_is_where_the_next_object_was_seen(
     assert state.plans[0][-1] == "go to the shelf" and planner.asked == [([], "go to the box")]
 
 
+def test_with_go_to_seen_a_go_to_goes_where_the_next_object_was_seen(synthetic_run: Path) -> None:
+    agent = HierarchicalAgent.load(synthetic_run)
+    agent.threshold = 1.0
+    agent.planner = RankedPlacesPlanner()  # type: ignore[assignment]
+    readings = {"go to the box": False, "go to the shelf": False, "go to the table": True}
+    agent.arrival = ArrivalRule(
+        lambda o, text, following: None, ends=False, sightings=lambda o: [(1, 2)],
+        seen_at=lambda places, o, text, following: readings[text] if places else None,
+    )  # fmt: skip
+    episode = EPISODES[0]
+    observation = SyntheticEnv().reset(episode)
+    state = agent.start([episode.goal])
+    agent.act(state, [observation])  # off: the planned Go to
+    assert state.plans[0] == ["go to the box"] and state.seen_instead[0] == ""
+    agent.config = agent.config.model_copy(update={"go_to_seen": True})
+    state = agent.start([episode.goal])
+    agent.act(state, [observation])  # seen, not at the box: the first candidate where it was
+    assert state.plans[0] == ["go to the table"] and state.instructions[0] == "go to the table"
+    assert state.following(0) == "pick up the box" and state.seen_instead[0] == "go to the box"
+    agent.end_subtask(state, [0])
+    agent.act(state, [observation])
+    assert state.plans[0] == ["go to the table", "pick up the box"] and not state.seen_instead[0]
+    readings["go to the table"] = False  # seen at none of the candidates: kept
+    state = agent.start([episode.goal])
+    agent.act(state, [observation])
+    assert state.plans[0] == ["go to the box"]
+    assert not AgentConfig().go_to_seen
+
+
 def test_without_its_describer_the_agent_follows_the_plan_oracle_as_its_describer_would(
     synthetic_run: Path, agent: HierarchicalAgent
 ) -> None:

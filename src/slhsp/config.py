@@ -348,6 +348,13 @@ class AgentConfig(_Section):
     unreached_places: Literal["describer", "seen"] = Field(
         "describer", description="which other place agent.replan_unreached writes"
     )
+    # not in the paper: a "Go to" about to start whose next instruction acts on something the
+    # agent has seen, but not at the place the Go to names (EnvSpec.seen_at reads False), is
+    # replaced by the first of the describer's best candidates that names a place where it
+    # was seen (kept where none does). The paper's plan is written before the first step
+    go_to_seen: bool = Field(
+        False, description="a Go to is rewritten to a place where its object was seen"
+    )
     # not in the paper: with a navigator (+nav), a "Go to" whose object the navigator finds
     # nowhere in the scene (navigator_refused "absent") is not handed to the policy; the
     # describer writes another instruction in its place (never that text), at most

@@ -44,7 +44,7 @@ from slhsp.agent.policy import (
     Predictions,
     Prefix,
 )
-from slhsp.agent.replanning import replace_unreached, replan_instead
+from slhsp.agent.replanning import go_to_seen, replace_unreached, replan_instead
 from slhsp.config import AgentConfig
 from slhsp.data.episode import NO_ARGUMENT, Episode
 from slhsp.envs.base import ActionSpace, ObservationSpec
@@ -229,6 +229,7 @@ class LockstepAgent:
         if self.planner is not None:
             self._condition(state, replace_unreached(self, state))
             fresh = assign_instructions(state, self.planner, self.config.max_subtasks)
+            go_to_seen(self, state, fresh)
             if fresh:
                 self._condition(state, fresh)
         return list(state.instructions)

@@ -266,13 +266,15 @@ class ArgumentRules:
         return mask
 
 
-def argument_rules(models: RunModels, config: AgentConfig) -> ArgumentRules:
-    """The restrictions ``config`` asks for, as the run's environment reads them."""
+def argument_rules(models: RunModels, config: AgentConfig, steps: bool = True) -> ArgumentRules:
+    """The restrictions ``config`` asks for, as the run's environment reads them; without
+    ``steps`` (a flat policy, whose one instruction is the goal) no ``agent.arguments_named``:
+    a goal names the task's objects, not every container or appliance its steps act on."""
     env = models.config.data.env
     seen = seen_arguments_reader(env, models.spaces.observation)
     spec = environment_spec(env)
     table = None if spec is None or not config.arguments_afford else spec.affordances
-    named = None if spec is None or not config.arguments_named else spec.named_arguments
+    named = None if spec is None or not (config.arguments_named and steps) else spec.named_arguments
     return ArgumentRules(
         seen if config.arguments_in_view else None,
         None if table is None else torch.from_numpy(table),
@@ -326,11 +328,13 @@ class ArrivalRule:
 
 
 def arrival_rule(models: RunModels, config: AgentConfig) -> ArrivalRule | None:
-    """The rule ``agent.arrival`` and ``agent.replan_unreached`` ask for, as the run's
+    """The rule ``agent.arrival``, ``agent.replan_unreached``, ``agent.unreached_places`` and
+    ``agent.go_to_seen`` ask for, as the run's
     environment reads it (None: the separator alone and no replanning, or nothing to read)."""
     spec = environment_spec(models.config.data.env)
     ends = config.arrival != "separator"
-    if not (ends or config.replan_unreached) or spec is None or spec.shows_in_reach is None:
+    places = config.unreached_places == "seen" or config.go_to_seen
+    if not (ends or config.replan_unreached or places) or spec is None or not spec.shows_in_reach:
         return None
     return ArrivalRule(
         spec.shows_in_reach,
@@ -338,7 +342,7 @@ def arrival_rule(models: RunModels, config: AgentConfig) -> ArrivalRule | None:
         ends,
         config.replan_unreached,
         spec.hides_in_reach,
-        *((spec.sightings, spec.seen_at) if config.unreached_places == "seen" else ()),
+        *((spec.sightings, spec.seen_at) if places else ()),
     )
 
 

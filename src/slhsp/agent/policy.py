@@ -112,6 +112,8 @@ class AgentState:
     unreached: list[list[str]] = field(default_factory=list)
     # agent.unreached_places=seen: per episode, the places each object class was seen at
     places: PlaceMemory | None = None
+    # agent.go_to_seen: per episode, the Go to its current instruction was written in place of
+    seen_instead: list[str] = field(default_factory=list)
     controller: Any = None  # the low-level policy's per-row state
     terminator: Any = None  # the subtask terminator's per-row state
 
@@ -132,6 +134,8 @@ class AgentState:
         self.instructions[i] = text
         self.needs_instruction[i] = False
         self.subtask_steps[i] = 0
+        if self.seen_instead:
+            self.seen_instead[i] = ""
 
     def following(self, i: int) -> str | None:
         """The instruction planned after episode i's current one (None: none planned yet)."""
@@ -177,6 +181,7 @@ class AgentState:
             needs_instruction=np.ones(count, dtype=bool),
             unconditioned=np.zeros(count, dtype=bool),
             unreached=[[] for _ in range(count)],
+            seen_instead=[""] * count,
             **extra,
         )
         if instructions is not None:

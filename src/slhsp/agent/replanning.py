@@ -131,3 +131,40 @@ def seen_place(
         if text not in state.unreached[i] and rule.seen_at(places.places[i], seen, text, following):
             return text
     return None
+
+
+def go_to_seen(agent: LockstepAgent, state: AgentState, fresh: list[int]) -> None:
+    """``agent.go_to_seen``: each of the ``fresh`` episodes whose new instruction is a Go to
+    of a place where what its next instruction acts on was not seen, though it was seen
+    elsewhere, follows instead the first of the describer's best candidates that names a
+    place where it was seen (the plan ahead written again from it); else it keeps its Go to."""
+    rule, ranked = agent.arrival, getattr(agent.planner, "candidates", None)
+    if not agent.config.go_to_seen or rule is None or rule.seen_at is None or ranked is None:
+        return
+    if state.places is None or state.latest is None:
+        return
+    assert agent.planner is not None
+    for i in fresh:
+        text, following = state.instructions[i], state.following(i)
+        if text is None or following is None or state.latest[i] is None:
+            continue
+        seen, places = np.asarray(state.latest[i]), state.places.places[i]
+        if rule.seen_at(places, seen, text, following) is not False:
+            continue
+        before = state.plans[i][:-1]
+        grounding = state.grounding[i].current(len(before)) if state.grounding is not None else None
+        chosen = next(
+            (
+                option
+                for option in ranked(state.goals[i], before, PLACE_CANDIDATES, grounding)
+                if option != text and rule.seen_at(places, seen, option, following)
+            ),
+            None,
+        )
+        if chosen is None:
+            continue
+        state.plans[i][-1] = state.instructions[i] = chosen
+        state.seen_instead[i] = text
+        written = agent.planner.plan_ahead([state.goals[i]], [[*before, chosen]])
+        rest = written[0][len(before) + 1 :] if written is not None else []
+        state.planned[i] = [*before, chosen, *rest]

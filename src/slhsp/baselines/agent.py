@@ -196,7 +196,8 @@ def baseline_agent(
     threshold = chosen if chosen is not None else models.boundary_threshold
     return LockstepAgent(
         planner, controller, terminator, models.spaces.action, models.spaces.observation,
-        config, threshold, device, argument_rules(models, config), arrival_rule(models, config),
+        config, threshold, device, argument_rules(models, config, steps=not flat),
+        arrival_rule(models, config),
     )  # fmt: skip
 
 

@@ -95,6 +95,8 @@ def test_an_interaction_names_a_class_its_instruction_names() -> None:
     rules = argument_rules(models, config)  # type: ignore[arg-type]
     assert rules.named is named_class_ids
     assert argument_rules(models, AgentConfig()).named is None  # type: ignore[arg-type]
+    flat = argument_rules(models, config, steps=False)  # type: ignore[arg-type]
+    assert flat.named is None and flat.affordances is not None  # a goal is no step instruction
     observation = np.zeros((3, 32, 14), dtype=np.int64)
     for row in range(3):  # an apple, a tomato and a fridge in view; the logits prefer the tomato
         for k, name in enumerate(("Tomato", "Apple", "Fridge"), 1):
@@ -167,10 +169,13 @@ def test_places_seen_name_the_receptacle_and_the_object_itself() -> None:
     pick = "Pick up the apple."
     assert seen_at(places, empty, "Go to the dining table.", pick) is True
     assert seen_at(places, empty, "Go to the counter.", pick) is False
-    # a Put acts on the receptacle, the apple held: the microwave, seen at itself
+    assert seen_at(places, empty, "Go to the dining table and the counter.", pick) is None
+    # a Put acts on a receptacle, the apple held: the goal names where it is
     empty[0, 0] = CLASS_ID["Apple"] + 1
-    assert seen_at(places, empty, "Go to the microwave.", "Put the apple in the microwave.")
+    put = "Put the apple in the microwave."
+    assert seen_at(places, empty, "Go to the microwave.", put) is None
     assert seen_at(places, empty, "Pick up the apple.", pick) is None  # no Go to
     assert seen_at(places, empty, "Go to the counter.", "Turn around.") is None  # no class
+    assert seen_at(places, empty, "Go to the counter.", "Pick up the mug.") is None  # unseen
     assert ALFRED.seen_at is seen_at and ALFRED.sightings is sightings
     assert ALFRED_FEATURES.seen_at is None

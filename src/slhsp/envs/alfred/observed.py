@@ -96,12 +96,16 @@ def seen_at(
     """Whether the "Go to" ``instruction`` names a place where an object of the class
     ``following`` acts on has been seen (``places``: each class's places seen so far, from
     :func:`sightings`; the class is read as :func:`shows_in_reach` reads it). None where it
-    cannot tell: ``instruction`` is no "Go to", or ``following`` names no class."""
+    cannot tell: ``instruction`` is no "Go to" of one place, ``following`` acts on no movable
+    object, or no object of its class has been seen."""
     if not instruction.strip().lower().startswith("go to"):
         return None
     held = int(np.asarray(observation)[0, CLASS]) - 1
+    named = mentioned_class_ids(instruction)
     for classes in mentioned_class_ids(following):
         if classes and held not in classes:
-            seen = set().union(*(places.get(k, ()) for k in classes))
-            return bool(seen & set().union(*mentioned_class_ids(instruction)))
+            if len(named) != 1 or not any(IS_MOVABLE[k] for k in classes):
+                return None  # a receptacle or an appliance: the goal names where it is
+            seen = set().union(*(places.get(k, ()) for k in classes if IS_MOVABLE[k]))
+            return bool(seen & named[0]) if seen else None
     return None
