@@ -340,21 +340,6 @@ class AgentConfig(_Section):
     replan_unreached: int = Field(
         0, ge=0, le=5, description="other places tried after a Go to that ends out of reach"
     )
-    # not in the paper: where agent.replan_unreached writes another place, "describer" takes
-    # the describer's best other text; "seen" takes, of its best candidates, the first Go to
-    # of a place where the agent has seen what the next instruction acts on (an object at
-    # itself, or in or on a receptacle: EnvSpec.sightings and EnvSpec.seen_at), the describer's
-    # best where none is
-    unreached_places: Literal["describer", "seen"] = Field(
-        "describer", description="which other place agent.replan_unreached writes"
-    )
-    # not in the paper: a "Go to" about to start whose next instruction acts on something the
-    # agent has seen, but not at the place the Go to names (EnvSpec.seen_at reads False), is
-    # replaced by the first of the describer's best candidates that names a place where it
-    # was seen (kept where none does). The paper's plan is written before the first step
-    go_to_seen: bool = Field(
-        False, description="a Go to is rewritten to a place where its object was seen"
-    )
     # not in the paper: with a navigator (+nav), a "Go to" whose object the navigator finds
     # nowhere in the scene (navigator_refused "absent") is not handed to the policy; the
     # describer writes another instruction in its place (never that text), at most

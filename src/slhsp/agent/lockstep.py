@@ -44,11 +44,11 @@ from slhsp.agent.policy import (
     Predictions,
     Prefix,
 )
-from slhsp.agent.replanning import go_to_seen, replace_unreached, replan_instead
+from slhsp.agent.replanning import replace_unreached, replan_instead
 from slhsp.config import AgentConfig
 from slhsp.data.episode import NO_ARGUMENT, Episode
 from slhsp.envs.base import ActionSpace, ObservationSpec
-from slhsp.envs.grounding import GroundingMemory, PlaceMemory
+from slhsp.envs.grounding import GroundingMemory
 
 
 def grounding_memories(planner: Planner, count: int) -> list[GroundingMemory] | None:
@@ -60,18 +60,14 @@ def grounding_memories(planner: Planner, count: int) -> list[GroundingMemory] | 
 
 def observe_all(state: AgentState, observations: Sequence[np.ndarray | None] | np.ndarray) -> None:
     """Keep the current observations for the rules that read them when planning, and read
-    the running episodes' ones into their grounding and place memories (each once; ``act`` does it,
+    the running episodes' ones into their grounding memories (each once; ``act`` does it,
     and a caller that plans before acting calls it first)."""
     state.latest = observations
-    if state.grounding is None and state.places is None:
+    if state.grounding is None:
         return
     for i in state.running:
-        if observations[i] is None:
-            continue
-        if state.grounding is not None:
+        if observations[i] is not None:
             state.grounding[i].note(np.asarray(observations[i]), int(state.steps[i]))
-        if state.places is not None:
-            state.places.note(i, np.asarray(observations[i]))
 
 
 def close_cut_subtask(state: AgentState, episode: int) -> None:
@@ -197,8 +193,6 @@ class LockstepAgent:
         if not state.low_level:
             assert self.planner is not None
             state.grounding = grounding_memories(self.planner, len(state.goals))
-            if self.arrival is not None and self.arrival.sightings is not None:
-                state.places = PlaceMemory(self.arrival.sightings, len(state.goals))
             ahead = self.planner.plan_ahead(state.goals, state.plans)
             state.planned = ahead if ahead is not None else [list(p) for p in state.plans]
         return state
@@ -229,7 +223,6 @@ class LockstepAgent:
         if self.planner is not None:
             self._condition(state, replace_unreached(self, state))
             fresh = assign_instructions(state, self.planner, self.config.max_subtasks)
-            go_to_seen(self, state, fresh)
             if fresh:
                 self._condition(state, fresh)
         return list(state.instructions)

@@ -17,7 +17,7 @@ compacts when episodes finish.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, fields
 from typing import Protocol
 
@@ -294,16 +294,13 @@ class ArrivalRule:
     one the rule can read (it walks until then, or to ``agent.max_subtask_steps``).
     ``agent.replan_unreached``: after a Go to that ended with it out of reach, and no closed
     container in reach that may hold it (``hides``), up to ``replaces`` other places are tried
-    in a row: with ``sightings`` and ``seen_at``, first a place where the agent has seen what
-    the next instruction acts on."""
+    in a row."""
 
     reads: InReach
     only: bool = False
     ends: bool = True
     replaces: int = 0
     hides: Callable[[np.ndarray], bool] | None = None
-    sightings: Callable[[np.ndarray], Sequence[tuple[int, int]]] | None = None
-    seen_at: Callable[[Mapping[int, set[int]], np.ndarray, str, str], bool | None] | None = None
 
     def readings(
         self,
@@ -328,13 +325,11 @@ class ArrivalRule:
 
 
 def arrival_rule(models: RunModels, config: AgentConfig) -> ArrivalRule | None:
-    """The rule ``agent.arrival``, ``agent.replan_unreached``, ``agent.unreached_places`` and
-    ``agent.go_to_seen`` ask for, as the run's
+    """The rule ``agent.arrival`` and ``agent.replan_unreached`` ask for, as the run's
     environment reads it (None: the separator alone and no replanning, or nothing to read)."""
     spec = environment_spec(models.config.data.env)
     ends = config.arrival != "separator"
-    places = config.unreached_places == "seen" or config.go_to_seen
-    if not (ends or config.replan_unreached or places) or spec is None or not spec.shows_in_reach:
+    if not (ends or config.replan_unreached) or spec is None or spec.shows_in_reach is None:
         return None
     return ArrivalRule(
         spec.shows_in_reach,
@@ -342,7 +337,6 @@ def arrival_rule(models: RunModels, config: AgentConfig) -> ArrivalRule | None:
         ends,
         config.replan_unreached,
         spec.hides_in_reach,
-        *((spec.sightings, spec.seen_at) if places else ()),
     )
 
 

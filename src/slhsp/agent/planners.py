@@ -113,14 +113,6 @@ class DescriberPlanner:
         )
         return text
 
-    def candidates(
-        self, goal: str, plan: Sequence[str], count: int, grounding: Grounding | None = None
-    ) -> list[str]:
-        """The describer's ``count`` best instructions after ``plan``, best first (none from a
-        describer that cannot rank them)."""
-        ranked = getattr(self.describer, "candidates", None)
-        return ranked(goal, list(plan), count, grounding) if ranked is not None else []
-
 
 class GoalPlanner:
     """A flat policy's "plan": the goal is its one instruction, for the whole episode."""

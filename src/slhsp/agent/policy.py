@@ -27,7 +27,7 @@ import numpy as np
 from slhsp.data.episode import Episode
 from slhsp.data.matching import Predictions
 from slhsp.envs.base import ActionSpace
-from slhsp.envs.grounding import GroundingMemory, PlaceMemory
+from slhsp.envs.grounding import GroundingMemory
 
 RUNNING = ""
 END_OF_PLAN = "end_of_plan"
@@ -110,10 +110,6 @@ class AgentState:
     latest: Any = None  # the observations last read (``observe``), for rules read at planning
     # agent.replan_unreached: per episode, the Go tos that ended out of reach in this place
     unreached: list[list[str]] = field(default_factory=list)
-    # agent.unreached_places=seen: per episode, the places each object class was seen at
-    places: PlaceMemory | None = None
-    # agent.go_to_seen: per episode, the Go to its current instruction was written in place of
-    seen_instead: list[str] = field(default_factory=list)
     controller: Any = None  # the low-level policy's per-row state
     terminator: Any = None  # the subtask terminator's per-row state
 
@@ -134,8 +130,6 @@ class AgentState:
         self.instructions[i] = text
         self.needs_instruction[i] = False
         self.subtask_steps[i] = 0
-        if self.seen_instead:
-            self.seen_instead[i] = ""
 
     def following(self, i: int) -> str | None:
         """The instruction planned after episode i's current one (None: none planned yet)."""
@@ -181,7 +175,6 @@ class AgentState:
             needs_instruction=np.ones(count, dtype=bool),
             unconditioned=np.zeros(count, dtype=bool),
             unreached=[[] for _ in range(count)],
-            seen_instead=[""] * count,
             **extra,
         )
         if instructions is not None:

@@ -10,22 +10,17 @@ rewritten before the Go to leads to it (``ahead``), or in its place.
 
 With ``agent.replan_unreached`` (navigator or not) a Go to that has ended where the observation
 shows out of reach what the next planned step acts on is followed by another place the
-describer writes in its stead, as if the Go to had not been planned; with
-``agent.unreached_places=seen``, of the describer's best candidates the first that names a
-place where the agent has seen what that step acts on.
+describer writes in its stead, as if the Go to had not been planned.
 """
 
 from __future__ import annotations
 
 from collections.abc import Collection
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from slhsp.agent.policy import AgentState
-
-PLACE_CANDIDATES = 8
-"""The describer's candidates ``agent.unreached_places=seen`` chooses from."""
 
 if TYPE_CHECKING:
     from slhsp.agent.lockstep import LockstepAgent
@@ -99,8 +94,7 @@ def replace_unreached(agent: LockstepAgent, state: AgentState) -> list[int]:
         tried.append(plan[-1])
         before = plan[: len(plan) - len(tried)]  # the plan without this place's Go tos
         grounding = state.grounding[i].current(len(before)) if state.grounding is not None else None
-        text = seen_place(agent, state, i, before, grounding) if rule.seen_at else None
-        text = text or instead(state.goals[i], before, plan[-1], grounding)
+        text = instead(state.goals[i], before, plan[-1], grounding)
         if (
             text is None
             or text in tried
@@ -115,56 +109,3 @@ def replace_unreached(agent: LockstepAgent, state: AgentState) -> list[int]:
         state.planned[i] = [*plan, *rest]
         fresh.append(i)
     return fresh
-
-
-def seen_place(
-    agent: LockstepAgent, state: AgentState, i: int, before: list[str], grounding: Any
-) -> str | None:
-    """``agent.unreached_places=seen``: of the describer's best ``PLACE_CANDIDATES``
-    instructions after ``before``, the first Go to not tried here of a place where episode i
-    has seen what its next instruction acts on (None: none)."""
-    rule, ranked = agent.arrival, getattr(agent.planner, "candidates", None)
-    if rule is None or rule.seen_at is None or ranked is None or state.places is None:
-        return None
-    seen, following, places = np.asarray(state.latest[i]), state.following(i) or "", state.places
-    for text in ranked(state.goals[i], before, PLACE_CANDIDATES, grounding):
-        if text not in state.unreached[i] and rule.seen_at(places.places[i], seen, text, following):
-            return text
-    return None
-
-
-def go_to_seen(agent: LockstepAgent, state: AgentState, fresh: list[int]) -> None:
-    """``agent.go_to_seen``: each of the ``fresh`` episodes whose new instruction is a Go to
-    of a place where what its next instruction acts on was not seen, though it was seen
-    elsewhere, follows instead the first of the describer's best candidates that names a
-    place where it was seen (the plan ahead written again from it); else it keeps its Go to."""
-    rule, ranked = agent.arrival, getattr(agent.planner, "candidates", None)
-    if not agent.config.go_to_seen or rule is None or rule.seen_at is None or ranked is None:
-        return
-    if state.places is None or state.latest is None:
-        return
-    assert agent.planner is not None
-    for i in fresh:
-        text, following = state.instructions[i], state.following(i)
-        if text is None or following is None or state.latest[i] is None:
-            continue
-        seen, places = np.asarray(state.latest[i]), state.places.places[i]
-        if rule.seen_at(places, seen, text, following) is not False:
-            continue
-        before = state.plans[i][:-1]
-        grounding = state.grounding[i].current(len(before)) if state.grounding is not None else None
-        chosen = next(
-            (
-                option
-                for option in ranked(state.goals[i], before, PLACE_CANDIDATES, grounding)
-                if option != text and rule.seen_at(places, seen, option, following)
-            ),
-            None,
-        )
-        if chosen is None:
-            continue
-        state.plans[i][-1] = state.instructions[i] = chosen
-        state.seen_instead[i] = text
-        written = agent.planner.plan_ahead([state.goals[i]], [[*before, chosen]])
-        rest = written[0][len(before) + 1 :] if written is not None else []
-        state.planned[i] = [*before, chosen, *rest]

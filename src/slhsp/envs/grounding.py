@@ -13,7 +13,7 @@ during it), ``timeout`` (the step limit ended it).
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -131,22 +131,3 @@ def verdict_of(grounding: Grounding | None, index: int) -> str | None:
     if grounding is None or index >= len(grounding.verdicts):
         return None
     return grounding.verdicts[index]
-
-
-SightingReader = Callable[[np.ndarray], Sequence[tuple[int, int]]]
-"""One observation -> its (object class, place class) pairs (``EnvSpec.sightings``)."""
-
-
-class PlaceMemory:
-    """Per episode, every place each object class has been seen at so far (online, from the
-    observations only)."""
-
-    def __init__(self, read: SightingReader, count: int) -> None:
-        self.read = read
-        self.places: list[dict[int, set[int]]] = [{} for _ in range(count)]
-
-    def note(self, episode: int, observation: np.ndarray) -> None:
-        """Add what ``observation`` shows to the episode's places."""
-        places = self.places[episode]
-        for kind, place in self.read(observation):
-            places.setdefault(kind, set()).add(place)

@@ -109,15 +109,6 @@ class EnvSpec:
     hides_in_reach: Callable[[np.ndarray], bool] | None = None
     """Whether the observation shows in reach a closed container, which may hold unseen what
     the next instruction acts on: ``agent.replan_unreached`` keeps such a place (None: never)."""
-    sightings: Callable[[np.ndarray], Sequence[tuple[int, int]]] | None = None
-    """(object class, place class) pairs an observation shows (an object at itself, and at
-    the receptacle it is in or on), which the agent remembers over an episode for
-    ``agent.unreached_places=seen`` and ``agent.go_to_seen`` (None: it cannot tell)."""
-    seen_at: Callable[[Mapping[int, set[int]], np.ndarray, str, str], bool | None] | None = None
-    """``(places seen per class, observation, instruction, next instruction)``: whether the
-    navigation ``instruction`` names a place where what the next instruction acts on has been
-    seen (None where it cannot tell or nothing of it has been seen), for
-    ``agent.unreached_places=seen`` and ``agent.go_to_seen``."""
 
     def __post_init__(self) -> None:
         if not self.splits or self.splits[0] != "train":

@@ -110,20 +110,18 @@ def failure_summary(outcomes: Sequence[TaskOutcome]) -> dict[str, dict]:
     with ``agent.replan_steps`` interactions too), and how many planned steps it rewrote before
     the Go to that led to them (``replanned_next``), and how many Go tos it wrote after one
     that ended out of reach of the next step (``replaced_unreached``,
-    ``agent.replan_unreached``), and how many Go tos it wrote in place of one that named no
-    place where the next step's object was seen (``go_to_seen``, ``agent.go_to_seen``)."""
+    ``agent.replan_unreached``)."""
     verdicts: dict[str, int] = defaultdict(int)
     first: dict[str, int] = defaultdict(int)
     pose_free: dict[str, int] = defaultdict(int)
     by_type: dict[str, dict[str, int]] = defaultdict(lambda: defaultdict(int))
     refused: dict[str, int] = defaultdict(int)
-    replanned = replanned_next = unreached = seen = 0
+    replanned = replanned_next = unreached = 0
     for outcome in outcomes:
         verdicts[outcome.verdict or "unknown"] += 1
         for record in outcome.records:
             replanned_next += len(record.get("next_refused", ()))
             unreached += int(record.get("after_unreached", 0) > 0)
-            seen += int(bool(record.get("seen_instead")))
             if record.get("end") == REPLANNED:
                 replanned += 1
             elif record.get("navigator_refused"):
@@ -145,7 +143,6 @@ def failure_summary(outcomes: Sequence[TaskOutcome]) -> dict[str, dict]:
         "replanned": replanned,
         "replanned_next": replanned_next,
         "replaced_unreached": unreached,
-        "go_to_seen": seen,
     }
 
 

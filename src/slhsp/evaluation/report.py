@@ -183,11 +183,6 @@ def _task_lines(section: Mapping[str, Any], nav: bool) -> list[str]:
             "Go tos written after one that ended out of reach of the next step "
             f"(agent.replan_unreached): {failures['replaced_unreached']}"
         )
-    if failures.get("go_to_seen"):
-        lines.append(
-            "Go tos written in place of one of no place where the next step's object was seen "
-            f"(agent.go_to_seen): {failures['go_to_seen']}"
-        )
     lines += [_timing(section), ""]
     return lines
 

@@ -117,8 +117,6 @@ class InstructionRecord:
     next_refused: list[str] = field(default_factory=list)  # +nav: planned next steps replaced
     # agent.replan_unreached: the Go tos before it that ended out of reach in its place
     after_unreached: int = 0
-    # agent.go_to_seen: the planned Go to it was written in place of ("": none)
-    seen_instead: str = ""
     actions: list[str] = field(default_factory=list)  # "Name" or "Name(Class)", "!" if failed
 
     @property
@@ -335,8 +333,6 @@ class Supervisor:
         record = InstructionRecord(text, subgoals_before=env.subgoals_completed())
         unreached = getattr(self.state, "unreached", None)
         record.after_unreached = len(unreached[i]) if unreached else 0
-        instead = getattr(self.state, "seen_instead", None)
-        record.seen_instead = instead[i] if instead else ""
         track.records.append(record)
         track.closed, track.failures = False, env.failures
         navigation = env.is_navigation(text)

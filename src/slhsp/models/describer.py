@@ -272,16 +272,6 @@ class Describer(nn.Module):
                 texts[i] = next((t for t in filled if t != avoided[i]), None)
         return texts
 
-    @torch.no_grad()
-    def candidates(
-        self, goal: str, previous: Sequence[str], count: int, grounding: Grounding | None = None
-    ) -> list[str]:
-        """The describer's ``count`` best next instructions after ``previous`` by beam search,
-        best first, each text once (the end of the plan left out)."""
-        inputs, slots, banned = self._prepared([goal], [previous], [grounding])
-        texts = (self._filled(t, slots[0]) for t in self._generate(inputs, False, count, banned))
-        return list(dict.fromkeys(t for t in texts if t is not None))
-
     def _prepared(
         self,
         goals: Sequence[str],

@@ -150,32 +150,3 @@ def test_a_go_to_has_arrived_when_what_the_next_step_acts_on_is_in_reach() -> No
     rule = arrival_rule(models, AgentConfig(replan_unreached=2))  # type: ignore[arg-type]
     assert rule == ArrivalRule(shows_in_reach, False, False, 2, hides_in_reach)
     assert ALFRED.shows_in_reach is shows_in_reach and ALFRED_FEATURES.shows_in_reach is None
-
-
-def test_places_seen_name_the_receptacle_and_the_object_itself() -> None:
-    from slhsp.envs.alfred.observed import RECEPTACLE, seen_at, sightings
-    from slhsp.envs.grounding import PlaceMemory
-
-    observation = np.zeros((32, 14), dtype=np.int64)
-    observation[1, 0] = CLASS_ID["Apple"] + 1
-    observation[1, RECEPTACLE] = CLASS_ID["DiningTable"] + 1
-    observation[2, 0] = CLASS_ID["Microwave"] + 1
-    memory = PlaceMemory(sightings, 1)
-    memory.note(0, observation)
-    places = memory.places[0]
-    assert places[CLASS_ID["Apple"]] == {CLASS_ID["Apple"], CLASS_ID["DiningTable"]}
-    assert places[CLASS_ID["Microwave"]] == {CLASS_ID["Microwave"]}
-    empty = np.zeros((32, 14), dtype=np.int64)
-    pick = "Pick up the apple."
-    assert seen_at(places, empty, "Go to the dining table.", pick) is True
-    assert seen_at(places, empty, "Go to the counter.", pick) is False
-    assert seen_at(places, empty, "Go to the dining table and the counter.", pick) is None
-    # a Put acts on a receptacle, the apple held: the goal names where it is
-    empty[0, 0] = CLASS_ID["Apple"] + 1
-    put = "Put the apple in the microwave."
-    assert seen_at(places, empty, "Go to the microwave.", put) is None
-    assert seen_at(places, empty, "Pick up the apple.", pick) is None  # no Go to
-    assert seen_at(places, empty, "Go to the counter.", "Turn around.") is None  # no class
-    assert seen_at(places, empty, "Go to the counter.", "Pick up the mug.") is None  # unseen
-    assert ALFRED.seen_at is seen_at and ALFRED.sightings is sightings
-    assert ALFRED_FEATURES.seen_at is None

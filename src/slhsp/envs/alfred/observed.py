@@ -9,8 +9,6 @@ would triple the describer's input. Layout of the observation: :mod:`slhsp.envs.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-
 import numpy as np
 import torch
 from torch import Tensor
@@ -78,34 +76,3 @@ def hides_in_reach(observation: np.ndarray) -> bool:
         row[CLASS] and row[IN_REACH] and IS_OPENABLE[int(row[CLASS]) - 1] and not row[OPEN]
         for row in rows
     )
-
-
-def sightings(observation: np.ndarray) -> list[tuple[int, int]]:
-    """(object class, place class) pairs the [32, 14] observation shows: each seen object at
-    itself, and a seen object in or on a receptacle at that receptacle too."""
-    rows = np.asarray(observation)[1:]
-    rows = rows[rows[:, CLASS] > 0]
-    kinds, places = rows[:, CLASS].astype(int) - 1, rows[:, RECEPTACLE].astype(int) - 1
-    pairs = [(k, k) for k in kinds.tolist()]
-    return pairs + [(k, p) for k, p in zip(kinds.tolist(), places.tolist(), strict=True) if p >= 0]
-
-
-def seen_at(
-    places: Mapping[int, set[int]], observation: np.ndarray, instruction: str, following: str
-) -> bool | None:
-    """Whether the "Go to" ``instruction`` names a place where an object of the class
-    ``following`` acts on has been seen (``places``: each class's places seen so far, from
-    :func:`sightings`; the class is read as :func:`shows_in_reach` reads it). None where it
-    cannot tell: ``instruction`` is no "Go to" of one place, ``following`` acts on no movable
-    object, or no object of its class has been seen."""
-    if not instruction.strip().lower().startswith("go to"):
-        return None
-    held = int(np.asarray(observation)[0, CLASS]) - 1
-    named = mentioned_class_ids(instruction)
-    for classes in mentioned_class_ids(following):
-        if classes and held not in classes:
-            if len(named) != 1 or not any(IS_MOVABLE[k] for k in classes):
-                return None  # a receptacle or an appliance: the goal names where it is
-            seen = set().union(*(places.get(k, ()) for k in classes if IS_MOVABLE[k]))
-            return bool(seen & named[0]) if seen else None
-    return None

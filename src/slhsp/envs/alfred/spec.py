@@ -134,9 +134,7 @@ def _spec() -> EnvSpec:
         hides_in_reach,
         read_observation,
         seen_arguments,
-        seen_at,
         shows_in_reach,
-        sightings,
     )
     from slhsp.envs.alfred.step_templates import step_templates
 
@@ -162,8 +160,6 @@ def _spec() -> EnvSpec:
         named_arguments=named_class_ids,
         shows_in_reach=shows_in_reach,
         hides_in_reach=hides_in_reach,
-        sightings=sightings,
-        seen_at=seen_at,
         step_templates=step_templates,
     )
 
@@ -186,8 +182,6 @@ def _features_spec() -> EnvSpec:
         seen_arguments=None,  # nor object classes
         shows_in_reach=None,  # nor what is in reach
         hides_in_reach=None,
-        sightings=None,  # nor where objects are
-        seen_at=None,
     )
 
 
