@@ -317,6 +317,28 @@ def test_sim_ceiling_on_the_toy_data(
     assert summary["tasks"] == 2 and summary["goal_success"] == 1.0
 
 
+def test_sim_ceiling_of_a_task_no_trial_has_says_so(
+    toy: tuple[Path, Episode, SceneLibrary],
+) -> None:
+    root, _, _ = toy
+    result = CliRunner().invoke(app, ["sim", "ceiling", "--split", "train", "--task", "no-such",
+                                      "--alfred-root", str(root), "--json"])  # fmt: skip
+    assert result.exit_code != 0
+    assert "no trial whose task contains 'no-such'" in result.output
+
+
+@pytest.mark.alfred
+def test_sim_ceiling_of_slices_put_where_they_were_cut_on_real_data(alfred_root: Path) -> None:
+    """Cool or heat an apple slice, put it on the dining table where the apple was cut: the
+    pieces cut there do not count as the one put there (0.7 before session 31's fix)."""
+    from slhsp.evaluation.ceiling import ceiling
+
+    summary, _ = ceiling(
+        "valid_seen", "pose", alfred_root, progress=False, task="AppleSliced-None-DiningTable"
+    )
+    assert summary["tasks"] == 10 and summary["goal_success"] == 1.0
+
+
 @pytest.mark.alfred
 @pytest.mark.parametrize(("navigator", "least"), [("expert", 1.0), ("pose", 0.995)])
 def test_sim_ceiling_on_real_data(alfred_root: Path, navigator: str, least: float) -> None:

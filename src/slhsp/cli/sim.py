@@ -75,6 +75,9 @@ def ceiling(
     alfred_root: Path | None = typer.Option(None, "--alfred-root", help=ROOT_HELP),
     workers: int = workers_option(),
     limit: int | None = limit_option("trials"),
+    task: str | None = typer.Option(
+        None, "--task", help="only the trials whose task folder contains this text"
+    ),
     out: Path | None = typer.Option(None, "--out", help="also write every outcome here (JSONL)"),
     as_json: bool = typer.Option(False, "--json", help="print one JSON line"),
 ) -> None:
@@ -98,6 +101,7 @@ def ceiling(
             workers=resolve_workers(workers),
             limit=limit,
             progress=not as_json,
+            task=task,
         )
         if out is not None:
             write_jsonl(out, [asdict(o) for o in outcomes])

@@ -38,14 +38,15 @@ def ceiling(
     limit: int | None = None,
     batch_size: int = 64,
     progress: bool = True,
+    task: str | None = None,
 ) -> tuple[dict[str, Any], list[TaskOutcome]]:
-    """Run every episode (annotation) of ``split`` under the ceiling's oracles with
-    ``navigator``; the summary and the outcomes."""
+    """Run every episode (annotation) of ``split`` (of the trials whose task folder contains
+    ``task``) under the ceiling's oracles with ``navigator``; the summary and the outcomes."""
     from slhsp.envs.alfred.episodes import build_episodes
 
     started = time.perf_counter()
     root = str(alfred_root) if alfred_root is not None else None
-    built = build_episodes(split, root, workers=workers, limit=limit, progress=progress)
+    built = build_episodes(split, root, workers=workers, limit=limit, progress=progress, task=task)
     episodes = tuple(built.episodes)
     if not episodes:
         raise ValueError(f"split {split!r}: no episodes (test splits have no expert plan)")

@@ -32,8 +32,11 @@ class Skipped:
     error: str
 
 
-def split_refs(root: Path, split: str, limit: int | None = None) -> list[TrialRef]:
-    """The trials of ``split`` (the first ``limit`` in sorted order)."""
+def split_refs(
+    root: Path, split: str, limit: int | None = None, task: str | None = None
+) -> list[TrialRef]:
+    """The trials of ``split`` (only those whose task folder contains ``task``; the first
+    ``limit`` in sorted order)."""
     if split not in PLAN_SPLITS:
         why = (
             "has no expert plans (test trials hold only scene and annotations)"
@@ -42,6 +45,10 @@ def split_refs(root: Path, split: str, limit: int | None = None) -> list[TrialRe
         )
         raise AlfredDataError(f"split {split!r} {why}; choose one of {', '.join(PLAN_SPLITS)}")
     refs = list_trials(root, split)
+    if task is not None:
+        refs = [ref for ref in refs if task in ref.task]
+        if not refs:
+            raise AlfredDataError(f"split {split!r} has no trial whose task contains {task!r}")
     return refs[:limit] if limit is not None else refs
 
 

@@ -251,12 +251,14 @@ def build_episodes(
     record: bool = True,
     env: str = ENV_NAME,
     renavigation: str = "",
+    task: str | None = None,
 ) -> BuildReport:
-    """Replay every trial of ``split`` (or the first ``limit``) and make its episodes, sorted
-    by episode id (``record``, ``env`` and ``renavigation``: see :func:`trial_episodes`)."""
+    """Replay every trial of ``split`` (those whose task folder contains ``task``, the first
+    ``limit``) and make its episodes, sorted by episode id (``record``, ``env`` and
+    ``renavigation``: see :func:`trial_episodes`)."""
     root = resolve_root(alfred_root)
     start = time.perf_counter()
-    refs = split_refs(root, split, limit)
+    refs = split_refs(root, split, limit, task)
     job = partial(trial_episodes, record=record, env=env, renavigation=renavigation)
     results, skipped = map_trials(
         root, refs, job, workers=workers, skip_bad=skip_bad, progress=progress,
