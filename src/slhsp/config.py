@@ -318,7 +318,8 @@ class AgentConfig(_Section):
     )
     # not in the paper: of those, a class the current instruction names (EnvSpec.named_arguments;
     # ALFRED: the classes its words can mean, envs/alfred/mentions.py), where one is allowed;
-    # the paper's decoder reads the instruction only through the skill z
+    # the paper's decoder reads the instruction only through the skill z. A flat policy's one
+    # instruction is the goal, no step instruction: the rule leaves it alone (session 32)
     arguments_named: bool = Field(
         False, description="interactions act on an object class the instruction names"
     )
