@@ -55,7 +55,7 @@ from slhsp.envs.alfred.actions import (
 )
 from slhsp.envs.alfred.geometry import HORIZON_STEP
 from slhsp.envs.alfred.navigator import location_cell
-from slhsp.envs.alfred.objects import SLICED_PARENT
+from slhsp.envs.alfred.objects import SLICED_PARENT, object_class
 from slhsp.envs.alfred.state import CLEAN, COLD, HOT, ON, State
 from slhsp.envs.alfred.trial import Subgoal
 
@@ -78,8 +78,7 @@ _MARK = {"HeatObject": HOT, "CoolObject": COLD, "CleanObject": CLEAN}
 
 def is_piece(object_id: str | None) -> bool:
     """Whether ``object_id`` names a piece of a sliced object ("...|AppleSliced_1")."""
-    parts = (object_id or "").split("|")
-    return len(parts) > 4 and parts[4].rsplit("_", 1)[0] in SLICED_PARENT
+    return bool(object_id) and object_class(object_id) in SLICED_PARENT
 
 
 def instances(state: State, object_id: str | None) -> np.ndarray:
