@@ -313,7 +313,7 @@ def test_sim_ceiling_on_the_toy_data(
     import json
 
     summary = json.loads(result.output.strip().splitlines()[-1])
-    assert summary["split"] == "train" and summary["nav"] == navigator
+    assert summary["split"] == "train" and summary["nav"] == navigator and "task" not in summary
     assert summary["tasks"] == 2 and summary["goal_success"] == 1.0
 
 
@@ -336,6 +336,7 @@ def test_sim_ceiling_of_slices_put_where_they_were_cut_on_real_data(alfred_root:
     summary, _ = ceiling(
         "valid_seen", "pose", alfred_root, progress=False, task="AppleSliced-None-DiningTable"
     )
+    assert summary["task"] == "AppleSliced-None-DiningTable"  # the summary says it is a subset
     assert summary["tasks"] == 10 and summary["goal_success"] == 1.0
 
 

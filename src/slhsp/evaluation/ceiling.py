@@ -60,6 +60,7 @@ def ceiling(
     summary: dict[str, Any] = {
         "split": split,
         "nav": navigator,
+        **({"task": task} if task is not None else {}),
         "oracles": list(CEILING_ORACLES),
         "tasks": len(outcomes),
         "trials": built.trials,
