@@ -117,7 +117,8 @@ def test_a_preset_lays_its_values_over_its_base() -> None:
     assert changed == {"data", "describer", "agent"}
     # every preset trains the separator and the skill VAE in the paper's float32; bfloat16 is an
     # override (trainer.precision), except for the cpu presets' T5s and skill prior (auto)
-    for preset in ("paper", "cpu", "babyai", "demo", "tiny", "cpu-plus", "cpu-retrieval"):
+    presets = ("paper", "cpu", "babyai", "demo", "tiny", "cpu-plus", "cpu-retrieval", "cpu-beyond")
+    for preset in presets:
         config = load_config(preset)
         assert config.trainer.precision == "fp32"
         assert config.separator.precision is config.skills.precision is None
@@ -166,3 +167,15 @@ def test_cpu_retrieval_is_cpu_scene_with_the_describer_by_retrieval() -> None:
     assert not scene.describer.affordances and not scene.agent.replan_steps
     changed = {k for k, v in retrieval.model_dump().items() if v != scene.model_dump()[k]}
     assert changed == {"describer", "agent"}
+
+
+def test_cpu_beyond_is_cpu_retrieval_with_the_cpu_agent_and_feasible_moves() -> None:
+    beyond, retrieval, cpu = (load_config(p) for p in ("cpu-beyond", "cpu-retrieval", "cpu"))
+    changed = {k for k, v in beyond.model_dump().items() if v != retrieval.model_dump()[k]}
+    assert changed == {"agent"}  # evaluation-time settings only: the same training
+    session31 = ("arrival", "arguments_afford", "arguments_named", "replan_unreached")
+    assert all(getattr(beyond.agent, k) == getattr(cpu.agent, k) for k in session31)
+    assert beyond.agent.feasible_moves and not retrieval.agent.feasible_moves
+    assert beyond.agent.replan_steps and beyond.agent.plan_beams == 1  # cpu-retrieval's
+    for preset in ("paper", "cpu", "babyai", "demo", "tiny", "cpu-plus", "cpu-scene"):
+        assert not load_config(preset).agent.feasible_moves, preset

@@ -41,6 +41,14 @@ BEYOND["cpu-retrieval"] = [
     "describer.affordances=true",
     "agent.replan_steps=true",
 ]
+BEYOND["cpu-beyond"] = [
+    *BEYOND["cpu-retrieval"],
+    "agent.arrival=in_reach_only",
+    "agent.arguments_afford=true",
+    "agent.arguments_named=true",
+    "agent.replan_unreached=2",
+    "agent.feasible_moves=true",
+]
 """Presets beyond the paper: trained as tiny with their own settings."""
 
 

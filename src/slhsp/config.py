@@ -323,6 +323,13 @@ class AgentConfig(_Section):
     arguments_named: bool = Field(
         False, description="interactions act on an object class the instruction names"
     )
+    # not in the paper: a movement the observation shows would fail is not chosen, the policy's
+    # best other action is (EnvSpec.possible_actions; ALFRED: MoveAhead with no free floor
+    # ahead, LookUp / LookDown past the camera's limits). Each failed action counts towards
+    # ALFRED's 10 failures that end an episode; the paper's decoder has no such rule
+    feasible_moves: bool = Field(
+        False, description="movements the observation shows would fail are not chosen"
+    )
     # not in the paper ("separator" = the paper: the separator ends every subtask): a "Go to"
     # the policy walks (no navigator) ends, before its next action, once the observation shows
     # in reach the object the next planned instruction acts on (EnvSpec.shows_in_reach;

@@ -24,7 +24,7 @@ from pathlib import Path
 import torch
 
 from slhsp.agent.lockstep import LockstepAgent
-from slhsp.agent.parts import argument_rules, arrival_rule
+from slhsp.agent.parts import action_rule, argument_rules, arrival_rule
 from slhsp.agent.planners import DescriberPlanner
 from slhsp.agent.separator import SeparatorTerminator
 from slhsp.agent.skills import SkillController
@@ -68,6 +68,7 @@ class HierarchicalAgent(LockstepAgent):
             device,
             argument_rules(models, config),
             arrival_rule(models, config),
+            action_rule(models, config),
         )
         self.models = models
 

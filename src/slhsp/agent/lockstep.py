@@ -24,6 +24,7 @@ import torch
 from torch import Tensor
 
 from slhsp.agent.parts import (
+    ActionRule,
     ArgumentRules,
     ArrivalRule,
     Controller,
@@ -154,9 +155,11 @@ class LockstepAgent:
         device: str | torch.device = "cpu",
         arguments: ArgumentRules | None = None,
         arrival: ArrivalRule | None = None,
+        actions: ActionRule | None = None,
     ) -> None:
         self.planner = planner
         self.arguments = arguments or ArgumentRules()  # what an interaction may name
+        self.actions = actions or ActionRule()  # agent.feasible_moves: what an action may be
         self.arrival = arrival  # agent.arrival: what ends a walked Go to beside the separator
         self.controller = controller
         self.terminator = terminator
@@ -320,7 +323,7 @@ class LockstepAgent:
         action_logits, argument_logits = self.controller.step(
             state.controller, observations, positions
         )
-        chosen = action_logits[:, 0].argmax(-1)
+        chosen = self.actions.greedy(action_logits[:, 0], observations[:, 0])
         chosen_args = torch.full_like(chosen, NO_ARGUMENT)
         if argument_logits is not None:
             texts = [state.instructions[i] for i in rows]

@@ -282,6 +282,30 @@ def argument_rules(models: RunModels, config: AgentConfig, steps: bool = True) -
     )
 
 
+@dataclass(frozen=True)
+class ActionRule:
+    """``agent.feasible_moves``: an action the observation shows cannot succeed
+    (``possible`` [R, *obs] -> bool [R, actions]) is not chosen; None: any action."""
+
+    possible: Callable[[Tensor], Tensor] | None = None
+
+    def greedy(self, scores: Tensor, observations: Tensor) -> Tensor:
+        """The best action of each row's logits [R, A] for its observation [R, *obs], among the
+        possible ones (where the rule would leave none, among all)."""
+        if self.possible is None:
+            return scores.argmax(-1)
+        allowed = self.possible(observations).to(scores.device)
+        allowed = torch.where(allowed.any(-1, keepdim=True), allowed, True)
+        return scores.masked_fill(~allowed, float("-inf")).argmax(-1)
+
+
+def action_rule(models: RunModels, config: AgentConfig) -> ActionRule:
+    """The rule ``agent.feasible_moves`` asks for, as the run's environment reads it."""
+    spec = environment_spec(models.config.data.env)
+    possible = spec.possible_actions if spec is not None and config.feasible_moves else None
+    return ActionRule(possible)
+
+
 InReach = Callable[[np.ndarray, str, str], bool | None]
 """``(observation, instruction, next instruction)`` -> whether a Go to has arrived where the next
 step can act, None where it cannot tell (:attr:`slhsp.envs.spec.EnvSpec.shows_in_reach`)."""

@@ -30,6 +30,7 @@ from slhsp.agent.parts import (
     NoTerminator,
     PrefixBatch,
     Terminator,
+    action_rule,
     argument_rules,
     arrival_rule,
 )
@@ -197,7 +198,7 @@ def baseline_agent(
     return LockstepAgent(
         planner, controller, terminator, models.spaces.action, models.spaces.observation,
         config, threshold, device, argument_rules(models, config, steps=not flat),
-        arrival_rule(models, config),
+        arrival_rule(models, config), action_rule(models, config),
     )  # fmt: skip
 
 

@@ -98,6 +98,9 @@ class EnvSpec:
     """bool [actions, argument classes]: the classes each action can ever act on, for
     ``agent.arguments_afford`` (None: it has no such table, and arguments are never
     restricted by it)."""
+    possible_actions: Callable[[Tensor], Tensor] | None = None
+    """bool [B, actions]: the actions each observation [B, ...] shows can succeed, for
+    ``agent.feasible_moves`` (None: it cannot tell, and actions are never ruled out)."""
     named_arguments: Callable[[str], Sequence[int]] | None = None
     """The argument classes an instruction can name, for ``agent.arguments_named`` (None: it
     cannot read them, and arguments are never restricted by them)."""

@@ -150,3 +150,48 @@ def test_a_go_to_has_arrived_when_what_the_next_step_acts_on_is_in_reach() -> No
     rule = arrival_rule(models, AgentConfig(replan_unreached=2))  # type: ignore[arg-type]
     assert rule == ArrivalRule(shows_in_reach, False, False, 2, hides_in_reach)
     assert ALFRED.shows_in_reach is shows_in_reach and ALFRED_FEATURES.shows_in_reach is None
+
+
+def test_the_movements_an_observation_shows_possible_are_those_that_succeed(
+    toy_library: SceneLibrary,
+) -> None:
+    from slhsp.envs.alfred.actions import LOOK_DOWN, LOOK_UP, ROTATE_RIGHT
+    from slhsp.envs.alfred.observed import possible_actions
+
+    env, rng = start(toy_library), np.random.default_rng(0)
+    checked = {MOVE_AHEAD: [0, 0], LOOK_UP: [0, 0], LOOK_DOWN: [0, 0]}  # [possible, not]
+    for _ in range(300):
+        observation = torch.as_tensor(env.observation().astype(np.int64))[None]
+        possible = possible_actions(observation)[0]
+        action = int(rng.choice([MOVE_AHEAD, LOOK_UP, LOOK_DOWN, ROTATE_LEFT, ROTATE_RIGHT]))
+        succeeded = execute(env.state, action) == ""  # no episode limits
+        if action in checked:
+            assert bool(possible[action]) == succeeded, (action, observation[0, 0])
+            checked[action][0 if succeeded else 1] += 1
+        assert possible[PICKUP]  # an interaction is never ruled out
+    assert all(both > 0 for counts in checked.values() for both in counts)  # both outcomes seen
+    assert ALFRED.possible_actions is possible_actions
+    assert ALFRED_FEATURES.possible_actions is None
+
+
+def test_a_movement_the_observation_shows_would_fail_is_not_chosen() -> None:
+    from types import SimpleNamespace
+
+    from slhsp.agent.parts import action_rule
+    from slhsp.config import AgentConfig
+    from slhsp.envs.alfred.actions import ACTIONS, LOOK_DOWN, ROTATE_RIGHT
+    from slhsp.envs.alfred.observed import LOWEST_PITCH, possible_actions
+
+    models = SimpleNamespace(config=SimpleNamespace(data=SimpleNamespace(env="alfred")))
+    observation = np.zeros((2, 32, 14), dtype=np.int64)
+    observation[:, 0, 1] = LOWEST_PITCH  # the camera as low as it goes
+    observation[1, 0, 2] = 3  # free floor ahead in row 1 only
+    scores = torch.zeros(2, len(ACTIONS))
+    scores[:, LOOK_DOWN], scores[:, MOVE_AHEAD], scores[:, ROTATE_RIGHT] = 3.0, 2.0, 1.0
+    off = action_rule(models, AgentConfig())  # type: ignore[arg-type]
+    assert off.possible is None
+    assert off.greedy(scores, torch.as_tensor(observation)).tolist() == [LOOK_DOWN, LOOK_DOWN]
+    rule = action_rule(models, AgentConfig(feasible_moves=True))  # type: ignore[arg-type]
+    assert rule.possible is possible_actions
+    chosen = rule.greedy(scores, torch.as_tensor(observation)).tolist()
+    assert chosen == [ROTATE_RIGHT, MOVE_AHEAD]  # walled in: it turns; free floor: it walks

@@ -1,5 +1,6 @@
 """The symbolic ALFRED observation read for the agent: the classes it shows
-(``EnvSpec.seen_arguments``), and in words, for a grounded describer
+(``EnvSpec.seen_arguments``), the movements it shows can succeed
+(``EnvSpec.possible_actions``), and in words, for a grounded describer
 (``EnvSpec.read_observation``): each seen movable object by its human name with the receptacle
 it is in or on (the names of the plan's "Go to the X" templates); what the agent holds; whether
 the last action failed. Furniture and appliances are left out: where a movable lies names its
@@ -13,6 +14,8 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from slhsp.envs.alfred.actions import ACTIONS, LOOK_DOWN, LOOK_UP, MOVE_AHEAD
+from slhsp.envs.alfred.geometry import HORIZON_MAX, HORIZON_MIN, HORIZON_STEP
 from slhsp.envs.alfred.mentions import mentioned_class_ids
 from slhsp.envs.alfred.objects import CLASSES, IS_MOVABLE, IS_OPENABLE, NUM_CLASSES, human_name
 from slhsp.envs.grounding import Observed
@@ -20,6 +23,9 @@ from slhsp.envs.grounding import Observed
 CLASS, OPEN, RECEPTACLE, FAILED, IN_REACH = 0, 4, 12, 13, 13
 """Columns: class id + 1, open flag, receptacle class id + 1, last action failed (agent row),
 in reach (object rows)."""
+PITCH, FREE_AHEAD = 1, 2
+"""Agent-row columns: camera pitch bin, free cells straight ahead."""
+LOWEST_PITCH = (HORIZON_MAX - HORIZON_MIN) // HORIZON_STEP
 
 
 def read_observation(observation: np.ndarray) -> Observed:
@@ -41,6 +47,19 @@ def read_observation(observation: np.ndarray) -> Observed:
         holding=human_name(CLASSES[held]) if held >= 0 else None,
         failed=bool(rows[0, FAILED]),
     )
+
+
+def possible_actions(observations: Tensor) -> Tensor:
+    """The actions each observation [B, 32, 14] shows can succeed: bool [B, actions]. A
+    MoveAhead needs free floor straight ahead, a LookUp or LookDown room to pitch the camera
+    (within [-30, 60] degrees); the other actions are not ruled out (an interaction's success
+    depends on its object)."""
+    agent = observations[:, 0]
+    possible = torch.ones(agent.shape[0], len(ACTIONS), dtype=torch.bool, device=agent.device)
+    possible[:, MOVE_AHEAD] = agent[:, FREE_AHEAD] > 0
+    possible[:, LOOK_UP] = agent[:, PITCH] > 0
+    possible[:, LOOK_DOWN] = agent[:, PITCH] < LOWEST_PITCH
+    return possible
 
 
 def seen_arguments(observations: Tensor) -> Tensor:

@@ -132,6 +132,7 @@ def _spec() -> EnvSpec:
     from slhsp.envs.alfred.mentions import named_class_ids
     from slhsp.envs.alfred.observed import (
         hides_in_reach,
+        possible_actions,
         read_observation,
         seen_arguments,
         shows_in_reach,
@@ -157,6 +158,7 @@ def _spec() -> EnvSpec:
         lexicon=LEXICON,
         seen_arguments=seen_arguments,
         affordances=AFFORDANCES,
+        possible_actions=possible_actions,
         named_arguments=named_class_ids,
         shows_in_reach=shows_in_reach,
         hides_in_reach=hides_in_reach,
@@ -180,6 +182,7 @@ def _features_spec() -> EnvSpec:
         check=_features_check,
         read_observation=None,  # ResNet features have no words
         seen_arguments=None,  # nor object classes
+        possible_actions=None,  # nor the agent's pitch and floor ahead
         shows_in_reach=None,  # nor what is in reach
         hides_in_reach=None,
     )
