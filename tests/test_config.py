@@ -176,6 +176,7 @@ def test_cpu_beyond_is_cpu_retrieval_with_the_cpu_agent_and_feasible_moves() -> 
     session31 = ("arrival", "arguments_afford", "arguments_named", "replan_unreached")
     assert all(getattr(beyond.agent, k) == getattr(cpu.agent, k) for k in session31)
     assert beyond.agent.feasible_moves and not retrieval.agent.feasible_moves
+    assert (beyond.agent.max_subtask_steps, retrieval.agent.max_subtask_steps) == (100, 60)
     assert beyond.agent.replan_steps and beyond.agent.plan_beams == 1  # cpu-retrieval's
     for preset in ("paper", "cpu", "babyai", "demo", "tiny", "cpu-plus", "cpu-scene"):
         assert not load_config(preset).agent.feasible_moves, preset

@@ -48,6 +48,7 @@ BEYOND["cpu-beyond"] = [
     "agent.arguments_named=true",
     "agent.replan_unreached=2",
     "agent.feasible_moves=true",
+    "agent.max_subtask_steps=100",
 ]
 """Presets beyond the paper: trained as tiny with their own settings."""
 
