@@ -221,6 +221,16 @@ def prefix_batch(
     )
 
 
+def best_allowed(scores: Tensor, masks: Sequence[Tensor]) -> Tensor:
+    """The best of each row's scores [R, K] among the entries every mask (bool [R, K]) allows,
+    the masks narrowing in turn; a mask that would leave a row nothing is not applied to it."""
+    allowed = torch.ones_like(scores, dtype=torch.bool)
+    for mask in masks:
+        narrowed = allowed & mask
+        allowed = torch.where(narrowed.any(-1, keepdim=True), narrowed, allowed)
+    return scores.masked_fill(~allowed, float("-inf")).argmax(-1)
+
+
 @dataclass(frozen=True)
 class ArgumentRules:
     """What the object class of an interaction may be: one the observation shows (``seen``,
@@ -242,16 +252,12 @@ class ArgumentRules:
         """The best class of each row's argument logits [R, O] for its action [R],
         observation [R, *obs] and instruction (``texts``), among the allowed ones (a
         restriction that would leave no class is not applied)."""
-        allowed = torch.ones_like(scores, dtype=torch.bool)
         masks = [] if self.seen is None else [self.seen(observations)]
         if self.affordances is not None:
             masks.append(self.affordances.to(actions.device)[actions])
         if self.named is not None and texts:
             masks.append(self._named(texts, scores))
-        for mask in masks:
-            narrowed = allowed & mask
-            allowed = torch.where(narrowed.any(-1, keepdim=True), narrowed, allowed)
-        return scores.masked_fill(~allowed, float("-inf")).argmax(-1)
+        return best_allowed(scores, masks)
 
     def _named(self, texts: Sequence[str | None], scores: Tensor) -> Tensor:
         """bool [R, O]: the classes each row's instruction names (every class where none)."""
@@ -292,11 +298,8 @@ class ActionRule:
     def greedy(self, scores: Tensor, observations: Tensor) -> Tensor:
         """The best action of each row's logits [R, A] for its observation [R, *obs], among the
         possible ones (where the rule would leave none, among all)."""
-        if self.possible is None:
-            return scores.argmax(-1)
-        allowed = self.possible(observations).to(scores.device)
-        allowed = torch.where(allowed.any(-1, keepdim=True), allowed, True)
-        return scores.masked_fill(~allowed, float("-inf")).argmax(-1)
+        masks = [] if self.possible is None else [self.possible(observations).to(scores.device)]
+        return best_allowed(scores, masks)
 
 
 def action_rule(models: RunModels, config: AgentConfig) -> ActionRule:
